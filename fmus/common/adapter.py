@@ -1,0 +1,323 @@
+"""Thin FMI 2.0 co-simulation adapter shared by all dpcosim FMUs.
+
+This is the *only* module of the model packages that imports pythonfmu. A
+concrete FMU subclasses :class:`FmuAdapter`, declares its variables
+(:meth:`declare`) and maps them onto an FMI-free numpy model through four
+hooks: :meth:`create_model`, :meth:`initial_outputs`, :meth:`step_model` and
+(optionally) :meth:`get_model_state` / :meth:`set_model_state`.
+
+Error policy (measured with pythonfmu 0.7.0, see docs/FMI-NOTES.md):
+
+* Any Python exception that escapes a callback becomes ``fmi2Fatal``; log
+  lines queued *before* the exception still reach the host's logger.
+* ``do_step`` returning ``False`` becomes ``fmi2Discard``.
+
+Hence:
+
+* set_real/set_integer/set_boolean never raise for bad *values*: a NaN/Inf or
+  out-of-range input or parameter is logged at once (naming the variable and
+  the allowed range) and remembered; the next ``doStep`` returns
+  ``fmi2Discard`` and logs it again, until a valid value is set.
+* ``doStep`` before initialization, with ``h <= 0``, or at a time that does not
+  continue the last step returns ``fmi2Discard`` with a log line naming the
+  call.
+* Model exceptions inside ``doStep`` are caught, logged with their message and
+  give ``fmi2Discard``. Models must make a step atomic (compute into locals,
+  commit at the end), so a failed step leaves the state as it was; the
+  adapter does not deep-copy the model every step (that would cost more than
+  the models themselves).
+* Invalid parameter sets are refused in ``exitInitializationMode``: the reason
+  is logged (parameter name and allowed range), then an exception is raised,
+  which pythonfmu reports as ``fmi2Fatal`` (it offers no route to
+  ``fmi2Error``). The host lives on; free the instance and make a new one.
+* Unknown value references or type mismatches are host bugs: logged, then
+  raised (``fmi2Fatal``).
+
+FMU state: ``fmi2GetFMUstate``/``SetFMUstate`` save and restore *everything*:
+all variable values, time, phase and a deep copy of the model (covariances,
+integrator state, RNG state, controller memories). Serialization uses pickle,
+so a serialize/deserialize round trip is bit-identical.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import pickle
+import traceback
+from typing import Any, Sequence
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Status
+
+from .errors import ParameterError
+from .variables import Var
+
+# Relative tolerance when checking that doStep continues the last step.
+TIME_TOL = 1e-9
+
+_INSTANTIATED, _INIT, _RUNNING, _TERMINATED = range(4)
+_PHASE_NAMES = ("instantiated", "initializationMode", "stepping", "terminated")
+
+
+class FmuAdapter(Fmi2Slave):
+    """Base class of the dpcosim FMUs. Subclasses set the class attributes and
+    implement the hooks; they never touch value references directly."""
+
+    MODEL_NAME: str = ""  # modelIdentifier, e.g. "vessel_plant"
+    DESCRIPTION: str = ""
+    DEFAULT_STEP: float = 0.1  # s, DefaultExperiment stepSize
+    DEFAULT_STOP: float = 2000.0  # s, DefaultExperiment stopTime
+    VERSION: str = "0.1.0"
+
+    # ------------------------------------------------------------------ API
+    @classmethod
+    def declare(cls) -> list[Var]:
+        """All variables of this FMU, in value-reference order."""
+        raise NotImplementedError
+
+    def create_model(self, params: dict[str, Any]) -> None:
+        """Build ``self.model`` from the parameter values (name -> value).
+
+        Raise :class:`ParameterError` (or ``ValueError``) for an unusable
+        set; the message must name the parameter and its allowed range."""
+        raise NotImplementedError
+
+    def initial_outputs(self) -> Sequence[Any]:
+        """Output values after initialization, in output declaration order."""
+        raise NotImplementedError
+
+    def step_model(self, t: float, h: float, inputs: list[Any]) -> Sequence[Any]:
+        """Advance the model from t to t+h with the inputs (in input
+        declaration order); return the outputs (output declaration order)."""
+        raise NotImplementedError
+
+    def get_model_state(self) -> Any:
+        return copy.deepcopy(self.model)
+
+    def set_model_state(self, state: Any) -> None:
+        self.model = copy.deepcopy(state)
+
+    # ------------------------------------------------------------ machinery
+    @classmethod
+    def _layout(cls):
+        lay = cls.__dict__.get("_dpc_layout")
+        if lay is None:
+            decl = cls.declare()
+            names = [v.name for v in decl]
+            if len(set(names)) != len(names):
+                dup = sorted({n for n in names if names.count(n) > 1})
+                raise ValueError(f"{cls.MODEL_NAME}: duplicate variable names {dup}")
+            lay = {
+                "vars": decl,
+                "index": {v.name: i for i, v in enumerate(decl)},
+                "inputs": [i for i, v in enumerate(decl) if v.causality == "input"],
+                "outputs": [i for i, v in enumerate(decl) if v.causality == "output"],
+                "params": [i for i, v in enumerate(decl) if v.causality == "parameter"],
+                "types": [v.type for v in decl],
+            }
+            setattr(cls, "_dpc_layout", lay)
+        return lay
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        lay = self._layout()
+        self.modelName = self.MODEL_NAME
+        self.description = self.DESCRIPTION
+        self._vars: list[Var] = lay["vars"]
+        self._index: dict[str, int] = lay["index"]
+        self._in_vrs: list[int] = lay["inputs"]
+        self._out_vrs: list[int] = lay["outputs"]
+        self._par_vrs: list[int] = lay["params"]
+        self._types: list[str] = lay["types"]
+        self._v: list[Any] = [v.start for v in self._vars]
+        self._bad: dict[int, str] = {}
+        self._phase = _INSTANTIATED
+        self._time = 0.0
+        self._start_time = 0.0
+        self._failed_reason: str | None = None
+        self.model: Any = None
+
+    # -- logging helpers
+    def _err(self, msg: str) -> None:
+        self.log(f"[{self.MODEL_NAME}:{self.instance_name}] {msg}", Fmi2Status.error)
+
+    def _warn(self, msg: str) -> None:
+        self.log(f"[{self.MODEL_NAME}:{self.instance_name}] {msg}", Fmi2Status.warning)
+
+    # -- access by name, for subclasses and tests
+    def value(self, name: str) -> Any:
+        return self._v[self._index[name]]
+
+    # -- FMI lifecycle
+    def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
+        self._start_time = float(start_time)
+        self._time = float(start_time)
+
+    def enter_initialization_mode(self):
+        self._phase = _INIT
+
+    def exit_initialization_mode(self):
+        bad_pars = [msg for vr, msg in self._bad.items() if vr in set(self._par_vrs)]
+        if bad_pars:
+            for m in bad_pars:
+                self._err(f"exitInitializationMode refused: {m}")
+            raise ParameterError("; ".join(bad_pars))
+        params = {self._vars[i].name: self._v[i] for i in self._par_vrs}
+        try:
+            self.create_model(params)
+            outs = self.initial_outputs()
+        except (ParameterError, ValueError) as e:
+            self._err(f"exitInitializationMode refused: invalid parameters: {e}")
+            raise
+        except Exception as e:  # a bug, but never let it pass silently
+            self._err(f"exitInitializationMode failed: {type(e).__name__}: {e}\n{traceback.format_exc()}")
+            raise
+        self._write_outputs(outs)
+        self._time = self._start_time
+        self._phase = _RUNNING
+
+    def terminate(self):
+        self._phase = _TERMINATED
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._phase != _RUNNING:
+            self._err(
+                f"doStep(t={current_time!r}, h={step_size!r}) refused: FMU is in state "
+                f"'{_PHASE_NAMES[self._phase]}'; call exitInitializationMode first"
+            )
+            return False
+        if not (step_size > 0.0) or not math.isfinite(step_size):
+            self._err(f"doStep refused: communication step h={step_size!r} s must be finite and > 0")
+            return False
+        if abs(current_time - self._time) > TIME_TOL * max(1.0, abs(self._time)):
+            self._err(
+                f"doStep refused: currentCommunicationPoint t={current_time!r} s does not continue "
+                f"the last step, which ended at t={self._time!r} s"
+            )
+            return False
+        if self._bad:
+            for msg in self._bad.values():
+                self._err(f"doStep(t={current_time:g} s) refused: {msg}")
+            return False
+        v = self._v
+        inputs = [v[i] for i in self._in_vrs]
+        try:
+            outs = self.step_model(current_time, step_size, inputs)
+        except Exception as e:
+            self._err(f"doStep(t={current_time:g} s, h={step_size:g} s) failed: {type(e).__name__}: {e}")
+            return False
+        self._write_outputs(outs)
+        self._time = current_time + step_size
+        return True
+
+    def _write_outputs(self, outs: Sequence[Any]) -> None:
+        v = self._v
+        ovr = self._out_vrs
+        if len(outs) != len(ovr):
+            raise RuntimeError(f"{self.MODEL_NAME}: model returned {len(outs)} outputs, expected {len(ovr)}")
+        for i, val in zip(ovr, outs):
+            v[i] = val
+
+    # -- getters / setters (fast paths; no per-variable lambdas)
+    def _check_type(self, vrs, typ: str, op: str) -> None:
+        types = self._types
+        for vr in vrs:
+            if vr < 0 or vr >= len(types) or types[vr] != typ:
+                got = "unknown" if vr < 0 or vr >= len(types) else types[vr]
+                msg = f"{op}: valueReference {vr} is not a {typ} variable (it is {got})"
+                self._err(msg)
+                raise TypeError(msg)
+
+    def get_real(self, vrs):
+        try:
+            v = self._v
+            return [float(v[i]) for i in vrs]
+        except (IndexError, TypeError, ValueError):
+            self._check_type(vrs, "Real", "fmi2GetReal")
+            raise
+
+    def get_integer(self, vrs):
+        self._check_type(vrs, "Integer", "fmi2GetInteger")
+        v = self._v
+        return [int(v[i]) for i in vrs]
+
+    def get_boolean(self, vrs):
+        self._check_type(vrs, "Boolean", "fmi2GetBoolean")
+        v = self._v
+        return [bool(v[i]) for i in vrs]
+
+    def get_string(self, vrs):
+        self._check_type(vrs, "String", "fmi2GetString")
+        return []
+
+    def _set(self, vrs, values, typ: str, op: str) -> None:
+        self._check_type(vrs, typ, op)
+        for vr, val in zip(vrs, values):
+            var = self._vars[vr]
+            if var.causality == "output" or var.causality == "calculatedParameter":
+                self._err(f"{op}: '{var.name}' is an {var.causality} and cannot be set; value ignored")
+                continue
+            if var.causality == "parameter" and var.variability in ("fixed", "constant") and self._phase >= _RUNNING:
+                self._err(
+                    f"{op}: parameter '{var.name}' is {var.variability} and cannot be changed after "
+                    f"initialization; value {val!r} ignored"
+                )
+                continue
+            msg = None
+            if typ == "Real":
+                val = float(val)
+                if not math.isfinite(val):
+                    msg = f"'{var.name}' = {val!r} is not finite; allowed range {var.range_text()}"
+            else:
+                val = int(val) if typ == "Integer" else bool(val)
+            if msg is None and typ != "Boolean":
+                if (var.min is not None and val < var.min) or (var.max is not None and val > var.max):
+                    msg = f"'{var.name}' = {val!r} is outside its allowed range {var.range_text()}"
+            if msg is not None:
+                self._err(f"{op}: {msg}")
+                self._bad[vr] = msg
+            else:
+                self._bad.pop(vr, None)
+            self._v[vr] = val
+
+    def set_real(self, vrs, values):
+        self._set(vrs, values, "Real", "fmi2SetReal")
+
+    def set_integer(self, vrs, values):
+        self._set(vrs, values, "Integer", "fmi2SetInteger")
+
+    def set_boolean(self, vrs, values):
+        self._set(vrs, values, "Boolean", "fmi2SetBoolean")
+
+    def set_string(self, vrs, values):
+        self._check_type(vrs, "String", "fmi2SetString")
+
+    # -- FMU state (complete: variables, time, phase, model internals)
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return {
+            "v": list(self._v),
+            "bad": dict(self._bad),
+            "time": self._time,
+            "start_time": self._start_time,
+            "phase": self._phase,
+            "model": self.get_model_state() if self.model is not None else None,
+        }
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        self._v = list(state["v"])
+        self._bad = dict(state["bad"])
+        self._time = state["time"]
+        self._start_time = state["start_time"]
+        self._phase = state["phase"]
+        if state["model"] is not None:
+            self.set_model_state(state["model"])
+        else:
+            self.model = None
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
+        return pickle.loads(state)

@@ -1,0 +1,41 @@
+"""``dpcosim`` command line. Each subcommand lives in its own module, which
+exposes ``add_arguments(parser)`` and ``main(args) -> int``; modules are
+imported only when their command runs."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# command -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "build": ("master.build_cmd", "build the FMUs and the system files (SSP .ssd, OspSystemStructure.xml)"),
+    "run": ("master.run_cmd", "run one scenario: case1|case2|case3|PATH.toml"),
+    "paper": ("master.paper_cmd", "run the paper's three cases and print our ISE beside Table 3"),
+    "robustness": ("master.robustness_cmd", "run the fault set and write the robustness table"),
+    "campaign": ("master.campaign_cmd", "run a campaign (seeds x sea states x faults x parameters)"),
+    "hil": ("master.hil.cmd", "hardware-in-the-loop roles: plant | dp"),
+    "identify": ("master.identify_cmd", "identify the wave-model parameters from a timeseries.csv"),
+    "docs": ("master.docs_cmd", "regenerate docs/fmus/*.md from the built modelDescriptions"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = argparse.ArgumentParser(prog="dpcosim", description="Dynamic positioning co-simulation (DTVSC + MR-EKF, CyberShip III)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_, help_) in COMMANDS.items():
+        sub.add_parser(name, help=help_, add_help=False)
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        parser.print_help()
+        return 0 if not argv or argv[0] in ("-h", "--help") else 2
+    name = argv[0]
+    mod = importlib.import_module(COMMANDS[name][0])
+    p = argparse.ArgumentParser(prog=f"dpcosim {name}", description=COMMANDS[name][1])
+    mod.add_arguments(p)
+    args = p.parse_args(argv[1:])
+    return int(mod.main(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

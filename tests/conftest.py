@@ -1,0 +1,34 @@
+"""Shared fixtures. FMUs are built once per test session into a temp folder."""
+from __future__ import annotations
+
+import importlib.util
+
+import pytest
+
+from master import build
+
+
+def _available(name: str) -> bool:
+    mod = build.FMU_SPECS[name][0]
+    try:
+        return importlib.util.find_spec(mod) is not None
+    except ModuleNotFoundError:
+        return False
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    """Folder holding every FMU of this checkout that exists, built once."""
+    out = tmp_path_factory.mktemp("fmus")
+    for name in build.FMU_SPECS:
+        if _available(name):
+            build.build_fmu(name, out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def system_dir(tmp_path_factory):
+    """Complete `dpcosim build` output: FMUs plus SystemStructure.ssd etc."""
+    out = tmp_path_factory.mktemp("system")
+    build.build_all(out)
+    return out
