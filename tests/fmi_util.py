@@ -84,3 +84,20 @@ class Fmu:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def assert_config_refused(f: "Fmu", needle: str, h: float = 0.1) -> None:
+    """The adapter's policy for an unusable parameter set (fmus/common/adapter.py):
+    exitInitializationMode logs "configuration refused" naming the parameter, and
+    every doStep is then refused with fmi2Discard. The instance stays safe to free."""
+    from fmpy.fmi1 import FMICallException
+
+    f.fmu.exitInitializationMode()
+    assert any("configuration refused" in m and needle in m for m in f.messages), f.messages
+    try:
+        f.fmu.doStep(currentCommunicationPoint=f.t, communicationStepSize=h)
+    except FMICallException as e:
+        assert "status 2" in str(e), e  # fmi2Discard
+    else:
+        raise AssertionError("doStep after a refused configuration was not refused")
+    assert any("doStep" in m and needle in m for m in f.messages), f.messages

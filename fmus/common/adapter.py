@@ -8,16 +8,20 @@ hooks: :meth:`create_model`, :meth:`initial_outputs`, :meth:`step_model` and
 
 Error policy (measured with pythonfmu 0.7.0, see docs/FMI-NOTES.md):
 
-* Any Python exception that escapes a callback becomes ``fmi2Fatal``; log
-  lines queued *before* the exception still reach the host's logger.
-* ``do_step`` returning ``False`` becomes ``fmi2Discard``.
+* Any Python exception that escapes a callback becomes ``fmi2Fatal`` and,
+  worse, pythonfmu's ``handle_py_exception`` then releases the Python
+  instance without clearing its pointer: the next call on that instance
+  (``fmi2Terminate``, sometimes ``fmi2FreeInstance``) crashes the host.
+  Therefore **no callback of this adapter ever raises**.
+* ``do_step`` returning ``False`` becomes ``fmi2Discard``; that is the only
+  non-OK status pythonfmu lets a Python slave return safely.
 
 Hence:
 
-* set_real/set_integer/set_boolean never raise for bad *values*: a NaN/Inf or
-  out-of-range input or parameter is logged at once (naming the variable and
-  the allowed range) and remembered; the next ``doStep`` returns
-  ``fmi2Discard`` and logs it again, until a valid value is set.
+* set_real/set_integer/set_boolean: a NaN/Inf or out-of-range input or
+  parameter is logged at once (status Error, naming the variable and the
+  allowed range) and remembered; the next ``doStep`` returns ``fmi2Discard``
+  and logs it again, until a valid value is set.
 * ``doStep`` before initialization, with ``h <= 0``, or at a time that does not
   continue the last step returns ``fmi2Discard`` with a log line naming the
   call.
@@ -26,17 +30,16 @@ Hence:
   commit at the end), so a failed step leaves the state as it was; the
   adapter does not deep-copy the model every step (that would cost more than
   the models themselves).
-* Invalid parameter sets are refused in ``exitInitializationMode``: the reason
-  is logged (parameter name and allowed range), then an exception is raised,
-  which pythonfmu reports as ``fmi2Fatal`` (it offers no route to
-  ``fmi2Error``). The host lives on; free the instance and make a new one.
-* Unknown value references or type mismatches are host bugs: logged, then
-  raised (``fmi2Fatal``).
+* Invalid parameter sets: ``exitInitializationMode`` logs the reason
+  (parameter name and allowed range) with status Error and puts the instance
+  in a *configuration-error* state in which every ``doStep`` returns
+  ``fmi2Discard`` with the same reason. (Raising would give fmi2Fatal and a
+  dangling instance, see above.) Hosts should watch the log during
+  initialization; the dpcosim master does. The instance can be freed safely
+  and a new one made.
+* Unknown value references or type mismatches (host bugs) are logged; getters
+  return NaN/0/false for them and setters ignore them.
 
-FMU state: ``fmi2GetFMUstate``/``SetFMUstate`` save and restore *everything*:
-all variable values, time, phase and a deep copy of the model (covariances,
-integrator state, RNG state, controller memories). Serialization uses pickle,
-so a serialize/deserialize round trip is bit-identical.
 """
 from __future__ import annotations
 
@@ -157,29 +160,36 @@ class FmuAdapter(Fmi2Slave):
         self._phase = _INIT
 
     def exit_initialization_mode(self):
-        bad_pars = [msg for vr, msg in self._bad.items() if vr in set(self._par_vrs)]
+        par_vrs = set(self._par_vrs)
+        bad_pars = [msg for vr, msg in self._bad.items() if vr in par_vrs]
+        reason = None
         if bad_pars:
-            for m in bad_pars:
-                self._err(f"exitInitializationMode refused: {m}")
-            raise ParameterError("; ".join(bad_pars))
-        params = {self._vars[i].name: self._v[i] for i in self._par_vrs}
-        try:
-            self.create_model(params)
-            outs = self.initial_outputs()
-        except (ParameterError, ValueError) as e:
-            self._err(f"exitInitializationMode refused: invalid parameters: {e}")
-            raise
-        except Exception as e:  # a bug, but never let it pass silently
-            self._err(f"exitInitializationMode failed: {type(e).__name__}: {e}\n{traceback.format_exc()}")
-            raise
-        self._write_outputs(outs)
+            reason = "; ".join(bad_pars)
+        else:
+            params = {self._vars[i].name: self._v[i] for i in self._par_vrs}
+            try:
+                self.create_model(params)
+                self._write_outputs(self.initial_outputs())
+            except (ParameterError, ValueError) as e:
+                reason = f"invalid parameters: {e}"
+            except Exception as e:  # a bug; report it, never raise into pythonfmu
+                reason = f"{type(e).__name__}: {e}\n{traceback.format_exc()}"
         self._time = self._start_time
+        if reason is not None:
+            self._failed_reason = reason
+            self.model = None
+            self._err(f"exitInitializationMode: configuration refused: {reason}")
+            return
+        self._failed_reason = None
         self._phase = _RUNNING
 
     def terminate(self):
         self._phase = _TERMINATED
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._failed_reason is not None:
+            self._err(f"doStep(t={current_time!r}) refused: configuration refused at initialization: {self._failed_reason}")
+            return False
         if self._phase != _RUNNING:
             self._err(
                 f"doStep(t={current_time!r}, h={step_size!r}) refused: FMU is in state "
@@ -203,10 +213,10 @@ class FmuAdapter(Fmi2Slave):
         inputs = [v[i] for i in self._in_vrs]
         try:
             outs = self.step_model(current_time, step_size, inputs)
+            self._write_outputs(outs)
         except Exception as e:
             self._err(f"doStep(t={current_time:g} s, h={step_size:g} s) failed: {type(e).__name__}: {e}")
             return False
-        self._write_outputs(outs)
         self._time = current_time + step_size
         return True
 
@@ -219,40 +229,66 @@ class FmuAdapter(Fmi2Slave):
             v[i] = val
 
     # -- getters / setters (fast paths; no per-variable lambdas)
-    def _check_type(self, vrs, typ: str, op: str) -> None:
+    def _bad_vrs(self, vrs, typ: str, op: str) -> set:
+        """Value references that are not ``typ`` variables (logged, never raised)."""
         types = self._types
+        n = len(types)
+        bad = set()
         for vr in vrs:
-            if vr < 0 or vr >= len(types) or types[vr] != typ:
-                got = "unknown" if vr < 0 or vr >= len(types) else types[vr]
-                msg = f"{op}: valueReference {vr} is not a {typ} variable (it is {got})"
-                self._err(msg)
-                raise TypeError(msg)
+            if vr < 0 or vr >= n or types[vr] != typ:
+                got = "unknown" if vr < 0 or vr >= n else types[vr]
+                self._err(f"{op}: valueReference {vr} is not a {typ} variable (it is {got}); ignored")
+                bad.add(vr)
+        return bad
+
+    def _get(self, vrs, typ: str, op: str, conv, default):
+        try:
+            if self._bad_fast(vrs, typ):
+                return self._get_slow(vrs, typ, op, conv, default)
+            v = self._v
+            return [conv(v[i]) for i in vrs]
+        except Exception as e:  # never raise into pythonfmu
+            self._err(f"{op} failed: {type(e).__name__}: {e}")
+            return [default for _ in vrs]
+
+    def _bad_fast(self, vrs, typ) -> bool:
+        """Cheap check: does any value reference not name a ``typ`` variable?"""
+        types = self._types
+        n = len(types)
+        for i in vrs:
+            if i < 0 or i >= n or types[i] != typ:
+                return True
+        return False
+
+    def _get_slow(self, vrs, typ, op, conv, default):
+        bad = self._bad_vrs(vrs, typ, op)
+        v = self._v
+        return [default if i in bad else conv(v[i]) for i in vrs]
 
     def get_real(self, vrs):
-        try:
-            v = self._v
-            return [float(v[i]) for i in vrs]
-        except (IndexError, TypeError, ValueError):
-            self._check_type(vrs, "Real", "fmi2GetReal")
-            raise
+        return self._get(vrs, "Real", "fmi2GetReal", float, float("nan"))
 
     def get_integer(self, vrs):
-        self._check_type(vrs, "Integer", "fmi2GetInteger")
-        v = self._v
-        return [int(v[i]) for i in vrs]
+        return self._get(vrs, "Integer", "fmi2GetInteger", int, 0)
 
     def get_boolean(self, vrs):
-        self._check_type(vrs, "Boolean", "fmi2GetBoolean")
-        v = self._v
-        return [bool(v[i]) for i in vrs]
+        return self._get(vrs, "Boolean", "fmi2GetBoolean", bool, False)
 
     def get_string(self, vrs):
-        self._check_type(vrs, "String", "fmi2GetString")
-        return []
+        self._bad_vrs(vrs, "String", "fmi2GetString")
+        return ["" for _ in vrs]
 
     def _set(self, vrs, values, typ: str, op: str) -> None:
-        self._check_type(vrs, typ, op)
+        try:
+            self._set_checked(vrs, values, typ, op)
+        except Exception as e:  # never raise into pythonfmu
+            self._err(f"{op} failed: {type(e).__name__}: {e}")
+
+    def _set_checked(self, vrs, values, typ: str, op: str) -> None:
+        bad_vrs = self._bad_vrs(vrs, typ, op) if self._bad_fast(vrs, typ) else ()
         for vr, val in zip(vrs, values):
+            if vr in bad_vrs:
+                continue
             var = self._vars[vr]
             if var.causality == "output" or var.causality == "calculatedParameter":
                 self._err(f"{op}: '{var.name}' is an {var.causality} and cannot be set; value ignored")
@@ -290,34 +326,60 @@ class FmuAdapter(Fmi2Slave):
         self._set(vrs, values, "Boolean", "fmi2SetBoolean")
 
     def set_string(self, vrs, values):
-        self._check_type(vrs, "String", "fmi2SetString")
+        self._bad_vrs(vrs, "String", "fmi2SetString")
 
     # -- FMU state (complete: variables, time, phase, model internals)
-    def _get_fmu_state(self) -> dict[str, Any]:
+    def _get_fmu_state(self) -> dict[str, Any] | None:
+        try:
+            return self._snapshot()
+        except Exception as e:  # never raise into pythonfmu
+            self._err(f"fmi2GetFMUstate failed: {type(e).__name__}: {e}")
+            return None
+
+    def _snapshot(self) -> dict[str, Any]:
         return {
             "v": list(self._v),
             "bad": dict(self._bad),
             "time": self._time,
             "start_time": self._start_time,
             "phase": self._phase,
+            "failed": self._failed_reason,
             "model": self.get_model_state() if self.model is not None else None,
         }
 
-    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+    def _set_fmu_state(self, state: dict[str, Any] | None) -> None:
+        try:
+            if state is None:
+                raise ValueError("the FMU state is empty (its fmi2GetFMUstate had failed)")
+            self._restore(state)
+        except Exception as e:  # never raise into pythonfmu
+            self._err(f"fmi2SetFMUstate failed: {type(e).__name__}: {e}")
+
+    def _restore(self, state: dict[str, Any]) -> None:
         self._v = list(state["v"])
         self._bad = dict(state["bad"])
         self._time = state["time"]
         self._start_time = state["start_time"]
         self._phase = state["phase"]
+        self._failed_reason = state.get("failed")
         if state["model"] is not None:
             self.set_model_state(state["model"])
         else:
             self.model = None
 
     @staticmethod
-    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+    def _fmu_state_to_bytes(state: dict[str, Any] | None) -> bytes:
+        # pickle: exact (bit-identical floats, numpy arrays, RNG states). Only
+        # deserialize FMU states that this FMU produced (pickle is not safe
+        # for untrusted bytes).
+        try:
+            return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # never raise into pythonfmu; an empty state is refused on set
+            return pickle.dumps(None)
 
     @staticmethod
-    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
-        return pickle.loads(state)
+    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any] | None:
+        try:
+            return pickle.loads(state)
+        except Exception:  # corrupt bytes: fmi2SetFMUstate will log and refuse it
+            return None

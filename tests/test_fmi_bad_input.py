@@ -1,0 +1,153 @@
+"""Bad input through FMI, for every FMU of the checkout (issue 7, item 3).
+
+Driven by each FMU's own modelDescription, so a new input or parameter is
+covered without editing this file. Every case must give a non-OK FMI status
+(Discard; a configuration refused at exitInitializationMode is logged there
+with status Error and every doStep is then discarded, see
+fmus/common/adapter.py for why), a log line naming the variable or the call, and leave the host
+process alive with a fresh instance working afterwards.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from master import build
+from tests.conftest import _available
+from tests.fmi_util import Fmu
+
+NAMES = [n for n in build.FMU_SPECS if _available(n)]
+H = 0.1
+
+
+def _path(fmu_dir, name):
+    return fmu_dir / f"{name}.fmu"
+
+
+def _step_size(fmu):
+    return fmu.md.defaultExperiment.stepSize and float(fmu.md.defaultExperiment.stepSize) or H
+
+
+def _fresh_instance_works(fmu_dir, name):
+    with Fmu(_path(fmu_dir, name), instance="fresh") as f:
+        h = _step_size(f)
+        for _ in range(3):
+            f.step(h)
+        outs = [v.name for v in f.md.modelVariables if v.causality == "output" and v.type == "Real"]
+        assert all(math.isfinite(f.get(o)) for o in outs)
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), float("-inf")], ids=["nan", "inf", "-inf"])
+def test_non_finite_real_inputs_are_refused_and_named(fmu_dir, name, bad):
+    with Fmu(_path(fmu_dir, name)) as f:
+        h = _step_size(f)
+        inputs = [v for v in f.md.modelVariables if v.causality == "input" and v.type == "Real"]
+        assert inputs, f"{name} has no Real inputs"
+        for v in inputs:
+            f.messages.clear()
+            f.set(v.name, bad)
+            with pytest.raises(FMICallException) as ei:
+                f.step(h)
+            assert "status 2" in str(ei.value) or "discard" in str(ei.value).lower()
+            assert any(v.name in m for m in f.messages), (v.name, f.messages)
+            # restoring a valid value makes the instance usable again
+            f.set(v.name, float(v.start) if v.start is not None else 0.0)
+            f.step(h)
+    _fresh_instance_works(fmu_dir, name)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_out_of_range_parameters_are_refused_at_initialization(fmu_dir, name):
+    with Fmu(_path(fmu_dir, name), init=False) as probe:
+        params = [v for v in probe.md.modelVariables
+                  if v.causality == "parameter" and v.type in ("Real", "Integer") and (v.min is not None or v.max is not None)]
+    assert params, f"{name}: no parameter declares a range"
+    for v in params:
+        value = (float(v.min) - 1.0) if v.min is not None else (float(v.max) + 1.0)
+        if v.type == "Integer":
+            value = int(value)
+        f = Fmu(_path(fmu_dir, name), init=False, instance=f"bad_{v.name}")
+        try:
+            f.set(v.name, value)
+            f.fmu.exitInitializationMode()
+            assert any(v.name in m and "refused" in m for m in f.messages), (v.name, f.messages)
+            with pytest.raises(FMICallException):
+                f.step(_step_size(f))
+            assert any(v.name in m and "doStep" in m for m in f.messages), (v.name, f.messages)
+        finally:
+            f.close()
+    _fresh_instance_works(fmu_dir, name)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_non_finite_parameter_is_refused(fmu_dir, name):
+    with Fmu(_path(fmu_dir, name), init=False) as probe:
+        v = next(v for v in probe.md.modelVariables if v.causality == "parameter" and v.type == "Real")
+    f = Fmu(_path(fmu_dir, name), init=False)
+    try:
+        f.set(v.name, float("nan"))
+        f.fmu.exitInitializationMode()
+        with pytest.raises(FMICallException):
+            f.step(_step_size(f))
+        assert any(v.name in m for m in f.messages)
+    finally:
+        f.close()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_dostep_before_initialization_is_refused(fmu_dir, name):
+    f = Fmu(_path(fmu_dir, name), init=False)
+    try:
+        with pytest.raises(FMICallException):
+            f.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)
+        assert any("exitInitializationMode" in m for m in f.messages), f.messages
+        f.fmu.exitInitializationMode()
+        f.step(_step_size(f))  # and it works once initialized
+    finally:
+        f.close()
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("h", [0.0, -0.1, float("nan")], ids=["zero", "negative", "nan"])
+def test_bad_step_size_is_refused(fmu_dir, name, h):
+    with Fmu(_path(fmu_dir, name)) as f:
+        with pytest.raises(FMICallException):
+            f.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=h)
+        assert any("communication step" in m for m in f.messages), f.messages
+        f.step(_step_size(f))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_step_that_does_not_continue_is_refused(fmu_dir, name):
+    with Fmu(_path(fmu_dir, name)) as f:
+        h = _step_size(f)
+        f.step(h)
+        with pytest.raises(FMICallException):
+            f.fmu.doStep(currentCommunicationPoint=f.t + 5 * h, communicationStepSize=h)
+        assert any("does not continue" in m for m in f.messages), f.messages
+        f.step(h)  # the right time still works
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_terminate_reinstantiate_and_reset(fmu_dir, name):
+    path = _path(fmu_dir, name)
+
+    def run(f, n=5):
+        h = _step_size(f)
+        for _ in range(n):
+            f.step(h)
+        return [f.get(v.name) for v in f.md.modelVariables if v.causality == "output"]
+
+    with Fmu(path, instance="a") as a:
+        ref = run(a)
+    with Fmu(path, instance="b") as b:  # re-instantiated after terminate/free
+        assert run(b) == ref
+        b.fmu.reset()
+        b.fmu.setupExperiment(startTime=0.0)
+        b.fmu.enterInitializationMode()
+        b.fmu.exitInitializationMode()
+        b.t = 0.0
+        assert run(b) == ref  # reset returns to the initial state exactly
