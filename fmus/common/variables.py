@@ -45,6 +45,8 @@ UNITS: dict[str, dict[str, int]] = {
     "kg.m/s": {"kg": 1, "m": 1, "s": -1},
     "kg.m2/s": {"kg": 1, "m": 2, "s": -1},
     "kg/m": {"kg": 1, "m": -1},
+    "kg/m3": {"kg": 1, "m": -3},  # water density (vessel_plant)
+    "N2.m2/s": {"kg": 2, "m": 4, "s": -5},  # yaw bias random-walk intensity (vessel_plant)
     "kg.m2/rad2": {"kg": 1, "m": 2, "rad": -2},
     "kg.m/rad": {"kg": 1, "m": 1, "rad": -1},
     "N": {"kg": 1, "m": 1, "s": -2},
@@ -55,7 +57,10 @@ UNITS: dict[str, dict[str, int]] = {
     "N.m/s": {"kg": 1, "m": 2, "s": -3},
     "N2/s": {"kg": 2, "m": 2, "s": -5},
     "N.s": {"kg": 1, "m": 1, "s": -1},
+    "N/(m.s)": {"kg": 1, "s": -3},  # integral gain K_I, surge/sway (dtvsc (29))
+    "N.m/(rad.s)": {"kg": 1, "m": 2, "s": -3, "rad": -1},  # integral gain K_I, yaw (dtvsc (29))
     "1/s": {"s": -1},
+    "1/m2": {"m": -2},  # allocation yaw-residual weight (dtvsc)
     "1/s2": {"s": -2},
     "m2/s": {"m": 2, "s": -1},
     "m2/s3": {"m": 2, "s": -3},

@@ -1,0 +1,1 @@
+"""Benchmark scripts (timings are printed, never asserted in tests)."""

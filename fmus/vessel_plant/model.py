@@ -1,0 +1,460 @@
+"""CyberShip III truth model (plain numpy/Python floats, no FMI).
+
+Symbols: eta = [n, e, psi] (m, m, rad) position/heading in the earth-fixed NED
+frame {n}; nu = [u, v, r] (m/s, m/s, rad/s) body velocity in {b}; tau = [X, Y, N]
+(N, N, N.m) body-frame generalized force. All model scale.
+
+Low-frequency (LF) dynamics, with nu_r = nu - nu_c the velocity relative to an
+irrotational current constant in {n} (Fossen 2011, sec. 10.3, Property 10.1):
+
+    nonlinear = true:
+      M nu_r' + C_RB(nu_r) nu_r + C_A(nu_r) nu_r + D nu_r + D_nl(nu_r) nu_r = tau      (P1)
+      nu' = nu_r' + nu_c',   nu_c = R(psi)^T [V_c cos b_c, V_c sin b_c, 0]^T,
+      nu_c' = [r v_c, -r u_c, 0]                                                        (P2)
+    nonlinear = false (the paper's control model (1)):
+      M nu' + D nu_r = tau                                                              (P1')
+    eta_LF' = R(psi) nu,   paper (2)                                                    (P3)
+    tau = tau_thr (6) + tau_drift (W5) + R(psi)^T b,  b' = w_b  paper (3)               (P4)
+
+with zero current, no drift and no bias, (P1')+(P3) is exactly the paper's (1)-(2).
+
+(P1) uses Fossen's property that M_RB nu' + C_RB(nu) nu = M_RB nu_r' + C_RB(nu_r) nu_r
+when C_RB is the linear-velocity-independent form (Fossen 2011, Ch. 6 "rigid-body kinetics" and Sec. 10.3 "ocean currents"):
+    C_RB(nu) = [[0, -m r, -m x_g r], [m r, 0, 0], [m x_g r, 0, 0]]
+    C_A(nu_r) = [[0, 0, -a22 v_r - a23 r], [0, 0, a11 u_r], [a22 v_r + a23 r, -a11 u_r, 0]]
+(Fossen 2011 Ch. 6, 3-DOF added-mass Coriolis matrix; M_A = M - M_RB = [[a11,0,0],[0,a22,a23],[0,a32,a33]],
+a23 taken as the symmetric part), M_RB = [[m,0,0],[0,m,m x_g],[0,m x_g,I_z]], and
+    D_nl(nu_r) nu_r = [X_uu |u_r| u_r, Y_vv |v_r| v_r, N_rr |r| r]   (cross-flow, Fossen 2011 sec. 6.4)
+Mismatch: the truth model uses k_M M, k_M M_RB, k_D D and k_D D_nl.
+
+The wave-frequency motion eta_WF (waves.py) is superposed on eta_LF (motion
+superposition, paper Sec. 2): eta = eta_LF + eta_WF; it does not feed back into the
+LF dynamics. nu output is the LF body velocity.
+
+Integration: classical RK4 (Fossen 2011 App. B) with fixed internal step dt on the grid
+t_j = j dt. A communication step [t, t+h] is integrated node by node, the nodes being
+the grid points, the sensor sample instants t_k = k/f_s and t+h (nodes closer than
+1e-9 s are merged and the grid value is used), so the grid steps are exactly the same
+whatever the communication step, and time is never accumulated (grid times are j*dt).
+Thrusters are evaluated in closed form at the RK4 stage times (thrusters.py); the drift
+force, bias (piecewise linear between grid knots) likewise.
+
+A step is atomic: everything is computed in locals and committed at the end, after a
+finiteness check; an exception leaves the model unchanged.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..common.errors import InputError, ParameterError
+from ..common.geometry import wrap_angle
+from ..common.vessel import MAX_THRUSTERS, VesselParams
+from . import rng as _rng
+from .params import check_ranges, default_params
+from .sensors import Sensor
+from .thrusters import ThrusterBank
+from .waves import G, HarmonicWaves, LinearWaveModel
+
+EPS_T = 1e-9  # s, nodes closer than this are one node
+
+OUTPUT_NAMES: list[str] = (
+    ["eta_m.n", "eta_m.e", "eta_m.psi", "pos.count", "head.count"]
+    + [f"eta.{k}" for k in ("n", "e", "psi")]
+    + [f"eta_lf.{k}" for k in ("n", "e", "psi")]
+    + [f"eta_wf.{k}" for k in ("n", "e", "psi")]
+    + [f"nu.{k}" for k in ("u", "v", "r")]
+    + [f"thrust[{i}]" for i in range(1, MAX_THRUSTERS + 1)]
+    + [f"alpha[{i}]" for i in range(1, MAX_THRUSTERS + 1)]
+    + [f"tau.{k}" for k in ("X", "Y", "N")]
+    + [f"tau_env.{k}" for k in ("X", "Y", "N")]
+    + [f"b.{k}" for k in ("n", "e", "psi")]
+    + ["wave.zeta"]
+)
+
+
+class VesselPlant:
+    """The plant. ``params``: FMI-named parameter values overriding the defaults
+    (``params.default_params()``), e.g. ``VesselPlant({"nonlinear": False})``."""
+
+    def __init__(self, params: dict | None = None):
+        p = default_params()
+        if params:
+            check_ranges(params)
+            p.update(params)
+        self.params = p
+        vp = VesselParams.from_fmi(p)
+        kM, kD = float(p["mismatch.M_scale"]), float(p["mismatch.D_scale"])
+        M = kM * np.asarray(vp.M, float)
+        D = kD * np.asarray(vp.D, float)
+        self.M, self.D = M, D
+        if np.min(np.linalg.eigvalsh(0.5 * (D + D.T))) < 0:
+            raise ParameterError("'D' (D[1,1]..D[3,3]) is not positive semi-definite: the plant would create energy")
+        self.nonlinear = bool(p["nonlinear"])
+        m, xg, iz = float(p["m_rb"]), float(p["x_g"]), float(p["I_z"])
+        if self.nonlinear:
+            if m <= 0:
+                raise ParameterError(f"'m_rb' = {m:g} kg: must be > 0")
+            if iz <= 0:
+                raise ParameterError(f"'I_z' = {iz:g} kg.m2: must be > 0")
+        M_RB = kM * np.array([[m, 0, 0], [0, m, m * xg], [0, m * xg, iz]])
+        M_A = M - M_RB
+        if self.nonlinear and np.min(np.linalg.eigvalsh(0.5 * (M_A + M_A.T))) < -1e-9 * np.max(np.abs(M)):
+            raise ParameterError("'m_rb', 'x_g', 'I_z': added mass M_A = M - M_RB is not positive semi-definite "
+                                 "(rigid-body mass/inertia larger than the total M)")
+        self.M_RB, self.M_A = M_RB, M_A
+        Mi = np.linalg.inv(M)
+        self._mi = [float(x) for x in Mi.ravel()]
+        self._d = [float(x) for x in D.ravel()]
+        self._nl = (kM * m, xg, float(M_A[0, 0]), float(M_A[1, 1]), 0.5 * float(M_A[1, 2] + M_A[2, 1]),
+                    kD * float(p["dnl.X_uu"]), kD * float(p["dnl.Y_vv"]), kD * float(p["dnl.N_rr"]))
+        self.dt = float(p["dt"])
+        self.seed = int(p["seed"])
+
+        # thrusters
+        self.thr = ThrusterBank(vp.x, vp.y, vp.f_max, vp.azimuth, vp.alpha0, p["thr.T"], p["thr.slew"],
+                                p["thr.fail_mode"])
+        self.n_thr = vp.n_thrusters
+
+        # sea state: full scale -> model scale
+        lam = float(p["sea.scale"])
+        w0_full = 2.0 * math.pi / p["sea.Tp"] if p["sea.Tp"] > 0 else float(p["sea.omega0"])
+        if p["sea.froude"]:
+            self.hs, self.w0 = float(p["sea.Hs"]) / lam, w0_full * math.sqrt(lam)
+        else:
+            self.hs, self.w0 = float(p["sea.Hs"]), w0_full
+        self.beta = float(p["sea.dir"])
+        self._cb, self._sb = math.cos(self.beta), math.sin(self.beta)
+        self.wave_mode = int(p["wave.mode"])
+        self.drift_on = bool(p["drift.enable"]) and self.hs > 0
+        self.drift_slow = bool(p["drift.slow"])
+        if p["wave.band_hi"] <= p["wave.band_lo"]:
+            raise ParameterError("'wave.band_hi' must be > 'wave.band_lo'")
+        self.harm = None
+        if (self.wave_mode == 1 or self.drift_on) and self.hs > 0:
+            self.harm = HarmonicWaves(self.hs, self.w0, p["sea.gamma"], p["wave.n_comp"], p["wave.band_lo"],
+                                      p["wave.band_hi"], self.seed)
+        self.rao = (float(p["rao.x"]), float(p["rao.y"]), float(p["rao.psi"]))
+        L = float(p["L"])
+        f0 = float(p["rho"]) * G * (self.harm.m0 if self.harm is not None else 0.0)  # N/m, eq. (W5)
+        self._drift = (float(p["drift.cx"]) * L * f0, float(p["drift.cy"]) * L * f0, float(p["drift.cn"]) * L * L * f0)
+        self.lin = None
+        if self.wave_mode == 2:
+            ks = ("n", "e", "psi")
+            self.lin = LinearWaveModel([p[f"wf_lin.omega0.{k}"] for k in ks], [p[f"wf_lin.lambda.{k}"] for k in ks],
+                                       [p[f"wf_lin.sigma.{k}"] for k in ks], self.dt, self.seed)
+
+        # bias (3), earth frame; knots on the grid, random-walk increments sqrt(q dt) z
+        self.bias_on = bool(p["bias.enable"])
+        self._bsd = [math.sqrt(float(p[f"bias.q.{k}"]) * self.dt) for k in ("n", "e", "psi")]
+        self._bnoise = _rng.KeyedNormal(self.seed, _rng.STREAM_BIAS, 3)
+        self.b_knot = [float(p[f"bias.b0.{k}"]) for k in ("n", "e", "psi")] if self.bias_on else [0.0, 0.0, 0.0]
+
+        # state
+        self.t = 0.0  # s, canonical time
+        self.j = 0  # grid index with j dt <= t < (j+1) dt
+        self.x = [float(p["eta0.n"]), float(p["eta0.e"]), float(p["eta0.psi"]),
+                  float(p["nu0.u"]), float(p["nu0.v"]), float(p["nu0.r"])]
+        wf0 = self._wf_at([0.0], [self.x[2]], self.lin.x if self.lin else None, None, 0)[0]
+        eta0 = self._eta_total(self.x, wf0)
+        self.pos = Sensor(p["pos.rate"], p["pos.std"], 2, self.seed, _rng.STREAM_POS, eta0[:2])
+        self.head = Sensor(p["head.rate"], p["head.std"], 1, self.seed, _rng.STREAM_HEAD, [eta0[2]])
+        self._out = self._outputs(0.0, self.x, wf0, self.harm_sums([0.0])[:, 0].tolist() if self.harm else None,
+                                  self.b_knot, (0.0, 0.0, 0.0), (0.0, 0.0))
+
+    # ------------------------------------------------------------ helpers
+    def harm_sums(self, times):
+        return self.harm.sums(times)
+
+    def _wf_at(self, times, psis, lin_x0, lin_knots, j0, S=None):
+        """eta_WF (n, e, psi) at node times, with psi_LF at each node for the RAO rotation
+        (S: precomputed harmonic sums at those times)."""
+        out = []
+        if self.wave_mode == 1 and self.harm is not None:
+            if S is None:
+                S = self.harm.sums(times).tolist()
+            rx, ry, rp = self.rao
+            for i, psi in enumerate(psis):
+                c, s = math.cos(psi), math.sin(psi)
+                cbr = self._cb * c + self._sb * s
+                sbr = self._sb * c - self._cb * s
+                disp, slope = S[1][i], S[2][i]
+                xw, yw = rx * cbr * disp, ry * sbr * disp
+                out.append((c * xw - s * yw, s * xw + c * yw, rp * 2.0 * sbr * cbr * slope))
+        elif self.wave_mode == 2:
+            for t in times:
+                out.append(self._lin_interp(t, lin_x0, lin_knots, j0))
+        else:
+            out = [(0.0, 0.0, 0.0)] * len(times)
+        return out
+
+    def _lin_interp(self, t, x0, knots, j0):
+        """Linear wave output at t from knots j0, j0+1, ... (knots[0] = x0)."""
+        dt = self.dt
+        if knots is None:
+            knots = [x0]
+        q = t / dt - j0
+        jj = int(math.floor(q + 1e-9))
+        w = q - jj
+        if jj >= len(knots) - 1 or w <= 1e-9:
+            jj = min(max(jj, 0), len(knots) - 1)
+            k = knots[jj]
+            return (k[1], k[3], k[5])
+        a, b = knots[jj], knots[jj + 1]
+        return tuple((1 - w) * a[i] + w * b[i] for i in (1, 3, 5))
+
+    @staticmethod
+    def _eta_total(x, wf):
+        return [x[0] + wf[0], x[1] + wf[1], wrap_angle(x[2] + wf[2])]
+
+    def _tau_env(self, psi, F0fac, b):
+        """Drift (W5) + R(psi)^T b (N, N, N.m) in {b} at heading psi."""
+        c, s = math.cos(psi), math.sin(psi)
+        X = c * b[0] + s * b[1]
+        Y = -s * b[0] + c * b[1]
+        N = b[2]
+        if self.drift_on:
+            cbr = self._cb * c + self._sb * s
+            sbr = self._sb * c - self._cb * s
+            kx, ky, kn = self._drift
+            X += kx * F0fac * cbr
+            Y += ky * F0fac * sbr
+            N -= kn * F0fac * 2.0 * sbr * cbr
+        return X, Y, N
+
+    def _outputs(self, t, x, wf, sums, b, tau, _unused):
+        eta = self._eta_total(x, wf)
+        F0fac = 1.0
+        if self.drift_on and self.drift_slow and sums is not None:
+            F0fac = (sums[0] ** 2 + sums[1] ** 2) / self.harm.a2_mean
+        te = self._tau_env(x[2], F0fac, b)
+        thr = self.thr
+        f = list(thr.f) + [0.0] * (MAX_THRUSTERS - thr.n)
+        a = list(thr.alpha) + [0.0] * (MAX_THRUSTERS - thr.n)  # wrapped at commit
+        zeta = float(sums[0]) if sums is not None else 0.0
+        out = ([self.pos.value[0], self.pos.value[1], self.head.value[0]] + eta + [x[0], x[1], wrap_angle(x[2])]
+               + list(wf) + x[3:6] + f + a + list(tau) + list(te) + list(b) + [zeta])
+        out = [float(v) for v in out]
+        out[3:3] = [int(self.pos.count), int(self.head.count)]
+        return out
+
+    def outputs(self) -> list:
+        """Output values (OUTPUT_NAMES order) after the last step."""
+        return list(self._out)
+
+    def output_dict(self) -> dict:
+        return dict(zip(OUTPUT_NAMES, self._out))
+
+    # ------------------------------------------------------------ step
+    def step(self, h: float, thrust_cmd=(), alpha_cmd=(), failed=(), pos_dropout=False, head_dropout=False,
+             pos_offset=(0.0, 0.0), current_speed=0.0, current_dir=0.0) -> list:
+        """Advance from self.t to self.t + h (s) with inputs held; returns outputs."""
+        n_thr = self.n_thr
+        tc_ = list(thrust_cmd) + [0.0] * (n_thr - len(thrust_cmd))
+        ac_ = list(alpha_cmd) + [0.0] * (n_thr - len(alpha_cmd))
+        fl_ = list(failed) + [False] * (n_thr - len(failed))
+        # one finiteness check for all real inputs; name the culprit only on failure
+        if not math.isfinite(sum(tc_[:n_thr]) + sum(ac_[:n_thr]) + current_speed + current_dir
+                             + pos_offset[0] + pos_offset[1]):
+            named = [(f"thrust_cmd[{i+1}]", tc_[i]) for i in range(n_thr)] + \
+                    [(f"alpha_cmd[{i+1}]", ac_[i]) for i in range(n_thr)] + \
+                    [("current.speed", current_speed), ("current.dir", current_dir),
+                     ("pos.offset.n", pos_offset[0]), ("pos.offset.e", pos_offset[1])]
+            bad = [f"'{nm}' = {v!r}" for nm, v in named if not math.isfinite(v)]
+            raise InputError(f"non-finite input {', '.join(bad) or '(sum overflows)'}: inputs must be finite")
+        if current_speed < 0:
+            raise InputError(f"'current.speed' = {current_speed!r} m/s: must be >= 0")
+        if not (h > 0) or not math.isfinite(h):
+            raise InputError(f"communication step h = {h!r} s must be finite and > 0")
+
+        dt = self.dt
+        t0 = self.t
+        T = t0 + h
+        # ---- nodes: grid points, sensor instants, end of step
+        j, kp, kh = self.j, self.pos.next_k, self.head.next_k
+        rp, rh = self.pos.rate, self.head.rate
+        nodes = []  # (t, grid_index_or_-1, pos_k_or_0, head_k_or_0)
+        while True:
+            g = (j + 1) * dt
+            tp = kp / rp
+            th = kh / rh
+            tn = min(g, tp, th, T)
+            gh, ph, hh, end = g - tn <= EPS_T, tp - tn <= EPS_T, th - tn <= EPS_T, T - tn <= EPS_T
+            tn = g if gh else (tp if ph else (th if hh else T))
+            nodes.append((tn, j + 1 if gh else -1, kp if ph else 0, kh if hh else 0))
+            if gh:
+                j += 1
+            if ph:
+                kp += 1
+            if hh:
+                kh += 1
+            if end:
+                break
+        m = len(nodes)
+        times = [t0]
+        prev = t0
+        for nd in nodes:
+            times.append(0.5 * (prev + nd[0]))
+            times.append(nd[0])
+            prev = nd[0]
+        # ---- time-dependent forcing at all stage times (vectorized)
+        plan = self.thr.plan(tc_, ac_, fl_)
+        TX, TY, TN, f_end, a_end = self.thr.evaluate(plan, [t - t0 for t in times])
+        sums = None
+        if self.harm is not None:
+            sums = self.harm.sums(times).tolist()  # 3 rows of plain floats
+        if self.drift_on:
+            if self.drift_slow:
+                ia2 = 1.0 / self.harm.a2_mean
+                F0 = [(z * z + d * d) * ia2 for z, d in zip(sums[0], sums[1])]
+            else:
+                F0 = [1.0] * len(times)
+            kx, ky, kn = self._drift
+        # bias knots over the step and values at the stage times (piecewise linear)
+        j0 = self.j
+        jmax = int(math.floor(T / dt + 1e-9)) + 1
+        if self.bias_on:
+            bk = [list(self.b_knot)]
+            for jj in range(j0, jmax):
+                z = self._bnoise.row(jj)
+                prevk = bk[-1]
+                bk.append([prevk[0] + self._bsd[0] * z[0], prevk[1] + self._bsd[1] * z[1], prevk[2] + self._bsd[2] * z[2]])
+            BB = []
+            for t in times:
+                q = t / dt - j0
+                jj = min(max(int(math.floor(q + 1e-9)), 0), len(bk) - 2)
+                w = min(max(q - jj, 0.0), 1.0)
+                a, b_ = bk[jj], bk[jj + 1]
+                BB.append((a[0] + w * (b_[0] - a[0]), a[1] + w * (b_[1] - a[1]), a[2] + w * (b_[2] - a[2])))
+        # linear wave knots over the step
+        lin_knots = None
+        if self.lin is not None:
+            lin_knots = [list(self.lin.x)]
+            for jj in range(j0, jmax):
+                lin_knots.append(self.lin.advance(jj, lin_knots[-1]))
+
+        # ---- RK4 over the nodes (plain floats)
+        mi11, mi12, mi13, mi21, mi22, mi23, mi31, mi32, mi33 = self._mi
+        d11, d12, d13, d21, d22, d23, d31, d32, d33 = self._d
+        mrb, xg, a11, a22, a23, xuu, yvv, nrr = self._nl
+        nonlin = self.nonlinear
+        Vc = float(current_speed)
+        ccd, scd = math.cos(current_dir), math.sin(current_dir)
+        cb, sb = self._cb, self._sb
+        bias_on, drift_on = self.bias_on, self.drift_on
+        fabs, cos, sin = abs, math.cos, math.sin
+
+        def deriv(psi, u, v, r, i):
+            c = cos(psi)
+            s = sin(psi)
+            X, Y, N = TX[i], TY[i], TN[i]
+            if bias_on:
+                bn, be, bp = BB[i]
+                X += c * bn + s * be
+                Y += -s * bn + c * be
+                N += bp
+            if drift_on:
+                cbr = cb * c + sb * s
+                sbr = sb * c - cb * s
+                f = F0[i]
+                X += kx * f * cbr
+                Y += ky * f * sbr
+                N -= kn * f * 2.0 * sbr * cbr
+            if Vc != 0.0:
+                uc = Vc * (ccd * c + scd * s)
+                vc = Vc * (scd * c - ccd * s)
+                ur = u - uc
+                vr = v - vc
+            else:
+                uc = vc = 0.0
+                ur, vr = u, v
+            fx = X - (d11 * ur + d12 * vr + d13 * r)
+            fy = Y - (d21 * ur + d22 * vr + d23 * r)
+            fz = N - (d31 * ur + d32 * vr + d33 * r)
+            if nonlin:
+                cr = a22 * vr + a23 * r
+                fx -= xuu * fabs(ur) * ur - mrb * r * (vr + xg * r) - cr * r
+                fy -= yvv * fabs(vr) * vr + (mrb + a11) * r * ur
+                fz -= nrr * fabs(r) * r + mrb * xg * r * ur + cr * ur - a11 * ur * vr
+            du = mi11 * fx + mi12 * fy + mi13 * fz
+            dv = mi21 * fx + mi22 * fy + mi23 * fz
+            dr = mi31 * fx + mi32 * fy + mi33 * fz
+            if nonlin:
+                du += r * vc
+                dv -= r * uc
+            return c * u - s * v, s * u + c * v, r, du, dv, dr
+
+        n_, e_, p_, u_, v_, r_ = self.x
+        tcur = t0
+        node_states = []
+        for q in range(m):
+            hs = nodes[q][0] - tcur
+            i0 = 2 * q
+            if hs > 0.0:
+                k1 = deriv(p_, u_, v_, r_, i0)
+                h2 = 0.5 * hs
+                k2 = deriv(p_ + h2 * k1[2], u_ + h2 * k1[3], v_ + h2 * k1[4], r_ + h2 * k1[5], i0 + 1)
+                k3 = deriv(p_ + h2 * k2[2], u_ + h2 * k2[3], v_ + h2 * k2[4], r_ + h2 * k2[5], i0 + 1)
+                k4 = deriv(p_ + hs * k3[2], u_ + hs * k3[3], v_ + hs * k3[4], r_ + hs * k3[5], i0 + 2)
+                h6 = hs / 6.0
+                n_ += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+                e_ += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+                p_ += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+                u_ += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+                v_ += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+                r_ += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+            tcur = nodes[q][0]
+            node_states.append((n_, e_, p_, u_, v_, r_))
+        xe = [n_, e_, p_, u_, v_, r_]
+        if not all(math.isfinite(val) for val in xe):
+            raise FloatingPointError(f"state became non-finite at t = {T:g} s: {xe}")
+
+        # ---- sensors at their nodes
+        sample_idx = [q for q in range(m) if nodes[q][2] or nodes[q][3]]
+        wf_nodes = {}
+        need = sample_idx + [m - 1]
+        wfs = self._wf_at([nodes[q][0] for q in need], [node_states[q][2] for q in need],
+                          self.lin.x if self.lin else None, lin_knots, j0,
+                          [[row[2 * q + 2] for q in need] for row in sums] if sums is not None else None)
+        for q, w in zip(need, wfs):
+            wf_nodes[q] = w
+        pos_val, pos_cnt, pos_next = list(self.pos.value), self.pos.count, self.pos.next_k
+        head_val, head_cnt, head_next = list(self.head.value), self.head.count, self.head.next_k
+        for q in sample_idx:
+            _, _, kpos, khead = nodes[q]
+            eta = self._eta_total(node_states[q], wf_nodes[q])
+            if kpos:
+                pos_next = kpos + 1
+                if not pos_dropout:
+                    z = self.pos.noise.row(kpos)
+                    sd = self.pos.std
+                    pos_val = [eta[0] + sd * z[0] + pos_offset[0], eta[1] + sd * z[1] + pos_offset[1]]
+                    pos_cnt += 1
+            if khead:
+                head_next = khead + 1
+                if not head_dropout:
+                    z = self.head.noise.row(khead)
+                    head_val = [wrap_angle(eta[2] + self.head.std * z[0])]
+                    head_cnt += 1
+
+        # ---- commit
+        self.x = xe
+        self.t = nodes[-1][0]
+        self.j = j
+        self.thr.f = f_end
+        self.thr.alpha = [wrap_angle(v) for v in a_end]
+        if self.bias_on:
+            idx = min(max(j - j0, 0), len(bk) - 1)
+            self.b_knot = bk[idx]
+            b_end = BB[-1]
+        else:
+            b_end = (0.0, 0.0, 0.0)
+        if self.lin is not None:
+            self.lin.x = lin_knots[min(max(j - j0, 0), len(lin_knots) - 1)]
+            self.lin.j = j
+        self.pos.value, self.pos.count, self.pos.next_k = pos_val, pos_cnt, pos_next
+        self.head.value, self.head.count, self.head.next_k = head_val, head_cnt, head_next
+        self._out = self._outputs(self.t, xe, wf_nodes[m - 1], [row[-1] for row in sums] if sums is not None else None,
+                                  b_end, (TX[-1], TY[-1], TN[-1]), None)
+        return self._out

@@ -1,0 +1,178 @@
+"""First-order wave-frequency (WF) motion and second-order wave drift.
+
+Two WF models, selected by the plant parameter ``wave.mode``:
+
+1. JONSWAP harmonic sum (Fossen 2011, sec. 8.2 and 10.2.1; MSS ``waveSpectrum``):
+   the wave elevation at the vessel origin is
+       zeta(t) = sum_i a_i cos(omega_i t + phi_i),   a_i = sqrt(2 S(omega_i) d_omega)      (W1)
+   with S the JONSWAP spectrum (W2) below, N >= 50 components on
+   [band_lo, band_hi] * omega0, one random frequency per equal-width bin
+   (stratified: omega_i = omega_lo + (i + u_i) d_omega, u_i ~ U(0,1)), so the sum has no
+   repeat period, and phases phi_i ~ U(0, 2 pi). Both come from the seed only.
+   The vessel is at zero speed (DP), so encounter frequency = wave frequency.
+
+   Motion (simple RAO model, parameters rao.x, rao.y, rao.psi; CS3 RAOs are not published):
+       x_w(t)   = rao_x   cos(beta_r)   sum_i a_i sin(theta_i)                              (W3)
+       y_w(t)   = rao_y   sin(beta_r)   sum_i a_i sin(theta_i)
+       psi_w(t) = rao_psi sin(2 beta_r) sum_i a_i k_i sin(theta_i),   k_i = omega_i^2 / g
+   theta_i = omega_i t + phi_i, beta_r = beta - psi the wave propagation direction
+   relative to the bow. sum a_i sin(theta_i) is the horizontal surface-particle displacement
+   of deep-water Airy waves along the propagation direction (a freely floating body follows
+   it in waves much longer than itself: rao = 1 is that long-wave limit); sum a_i k_i
+   sin(theta_i) is the wave slope (rad), and the yaw excitation of a slender hull is largest
+   in quartering seas (sin 2 beta_r). (x_w, y_w) is body-frame motion, rotated to {n} by
+   R(psi_LF) in the plant.
+
+2. The paper's linear model (4) (Fossen 2011 Sec. 8.2, linear wave response approximation):
+   per DOF i in {n, e, psi}:   xi1' = xi2,  xi2' = -w0^2 xi1 - 2 lam w0 xi2 + K w,
+   K = 2 lam w0 sigma, eta_WF,i = xi2 (READING-NOTES: C_w picks the 2nd state), with w
+   unit-intensity white noise (E[w(t)w(s)] = 1 s * delta(t-s), so sigma carries m or rad).
+   Stationary variance: Var(eta_WF,i) = lam w0 sigma^2.                                   (W4)
+   Exactly discretised on the plant's internal grid (matrix exponential, Van Loan 1978 for
+   the noise covariance); started from its stationary distribution.
+
+JONSWAP (DNV-RP-C205 sec. 3.5.5; Fossen 2011 Sec. 8.2 / MSS waveSpectrum, with alpha = 5/16 Hs^2 w0^4 / g^2):
+    S(w) = A_g (5/16) Hs^2 w0^4 w^-5 exp(-5/4 (w0/w)^4) gamma^exp(-(w-w0)^2/(2 s^2 w0^2))   (W2)
+    s = 0.07 (w <= w0), 0.09 (w > w0),  A_g = 1 - 0.287 ln(gamma)
+A_g normalises the peak enhancement so that int S dw ~= Hs^2/16 (DNV); without it (the
+plain alpha of the brief) the variance would be ~1/A_g = 1.52 times too large at gamma=3.3.
+
+Wave drift (Faltinsen 1990 ch. 5; Fossen 2011 sec. 10.2.2), model scale:
+    F0(t) = rho g m0 * A(t)^2 / <A^2>,  A(t)^2 = (sum a_i cos th_i)^2 + (sum a_i sin th_i)^2   (W5)
+    X_d = c_x L F0 cos(beta_r),  Y_d = c_y L F0 sin(beta_r),  N_d = -c_n L^2 F0 sin(2 beta_r)
+m0 = sum a_i^2/2 is the elevation variance, so rho g m0 = rho g zeta_a^2/2 (regular wave
+equivalent) is the mean drift force per metre of a fully reflecting wall. A(t)^2/<A^2> is the
+squared wave-group envelope (Newman's approximation: only difference frequencies), the slow
+variation; with ``drift.slow`` false F0 is constant. The force acts along the propagation
+direction; the moment turns the hull towards beam seas (observed behaviour of drifting
+ships). Coefficient defaults in params.py.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import expm, solve_continuous_lyapunov
+
+from . import rng as _rng
+
+G = 9.81  # m/s^2
+
+
+def jonswap(w, hs: float, w0: float, gamma: float = 3.3) -> np.ndarray:
+    """JONSWAP wave spectrum S(w) (m^2 s/rad), eq. (W2); w, w0 in rad/s, hs in m."""
+    w = np.asarray(w, dtype=float)
+    out = np.zeros_like(w)
+    pos = w > 0
+    wp = w[pos]
+    sig = np.where(wp <= w0, 0.07, 0.09)
+    peak = gamma ** np.exp(-((wp - w0) ** 2) / (2.0 * sig**2 * w0**2))
+    a_g = 1.0 - 0.287 * math.log(gamma)
+    out[pos] = a_g * 5.0 / 16.0 * hs**2 * w0**4 * wp**-5 * np.exp(-1.25 * (w0 / wp) ** 4) * peak
+    return out
+
+
+class HarmonicWaves:
+    """N-component JONSWAP harmonic sum, eq. (W1); everything drawn from the seed."""
+
+    def __init__(self, hs: float, w0: float, gamma: float, n: int, band_lo: float, band_hi: float, seed: int):
+        self.hs, self.w0, self.gamma, self.n = float(hs), float(w0), float(gamma), int(n)
+        g = _rng.generator(seed, _rng.STREAM_HARMONICS)
+        w_lo, w_hi = band_lo * w0, band_hi * w0
+        dw = (w_hi - w_lo) / n
+        self.w = w_lo + (np.arange(n) + g.random(n)) * dw  # rad/s, stratified random frequencies
+        self.phi = g.random(n) * 2.0 * math.pi  # rad
+        self.a = np.sqrt(2.0 * jonswap(self.w, hs, w0, gamma) * dw)  # m, component amplitudes
+        self.ak = self.a * self.w**2 / G  # rad, slope amplitudes a_i k_i
+        self.m0 = float(np.sum(self.a**2) / 2.0)  # m^2, elevation variance of the sum
+        self.a2_mean = float(np.sum(self.a**2))  # m^2, <A(t)^2>
+        self._cache: dict = {}
+
+    def sums(self, times) -> np.ndarray:
+        """Rows (zeta, sum a sin th, sum a k sin th) at each time (s): shape (3, len(times)).
+
+        Evaluated by angle addition, theta_i(t0 + s_k) = theta_i(t0) + omega_i s_k, t0 = times[0],
+        s_k = times[k] - t0 rounded to 1e-12 s (a phase error below 1e-10 rad): the matrices
+        cos/sin(omega_i s_k) are cached per offset pattern, which repeats every step."""
+        t0 = float(times[0])
+        key = tuple([round(float(t) - t0, 12) for t in times])
+        E = self._cache.get(key)
+        if E is None:
+            ws = np.multiply.outer(np.array(key), self.w)
+            E = (np.cos(ws), np.sin(ws))
+            if len(self._cache) > 8:
+                self._cache.clear()
+            self._cache[key] = E
+        Ec, Es = E
+        th0 = self.w * t0 + self.phi
+        c0, s0 = np.cos(th0), np.sin(th0)
+        V = np.empty((self.n, 3))
+        W = np.empty((self.n, 3))
+        V[:, 0] = self.a * c0  # cos(th0 + w s) = c0 Ec - s0 Es ; sin(...) = s0 Ec + c0 Es
+        V[:, 1] = self.a * s0
+        V[:, 2] = self.ak * s0
+        W[:, 0] = -V[:, 1]
+        W[:, 1] = V[:, 0]
+        W[:, 2] = self.ak * c0
+        out = (Ec @ V + Es @ W).T
+        return out
+
+
+class LinearWaveModel:
+    """Paper eq. (4): three 2nd-order WF models, exactly discretised with step dt (s).
+
+    Knot j holds the state at t = j dt. The noise of step j -> j+1 is row j of the keyed
+    stream STREAM_WAVE_LIN, so the realisation depends only on (seed, dt)."""
+
+    def __init__(self, w0, lam, sigma, dt: float, seed: int):
+        self.w0, self.lam, self.sigma = [float(x) for x in w0], [float(x) for x in lam], [float(x) for x in sigma]
+        self.dt = float(dt)
+        self.ad = []  # per DOF (a11, a12, a21, a22)
+        self.ld = []  # per DOF Cholesky factor (l11, l21, l22) of the step covariance
+        p0 = []
+        for w, lm, sg in zip(self.w0, self.lam, self.sigma):
+            A = np.array([[0.0, 1.0], [-w * w, -2.0 * lm * w]])
+            K = 2.0 * lm * w * sg
+            BBt = np.array([[0.0, 0.0], [0.0, K * K]])  # B q B^T with q = 1 s
+            # Van Loan (1978): expm([[-A, BqB'], [0, A']] dt) = [[., Ad^-1 Qd], [0, Ad']]
+            vl = expm(np.block([[-A, BBt], [np.zeros((2, 2)), A.T]]) * dt)
+            Ad = vl[2:, 2:].T
+            Qd = Ad @ vl[:2, 2:]
+            Qd = 0.5 * (Qd + Qd.T)
+            l11 = math.sqrt(max(Qd[0, 0], 0.0))
+            l21 = Qd[1, 0] / l11 if l11 > 0 else 0.0
+            l22 = math.sqrt(max(Qd[1, 1] - l21 * l21, 0.0))
+            self.ad.append(tuple(float(x) for x in Ad.ravel()))
+            self.ld.append((l11, l21, l22))
+            P = solve_continuous_lyapunov(A, -BBt) if K > 0 else np.zeros((2, 2))  # stationary covariance
+            p0.append(0.5 * (P + P.T))
+        self.p_stat = p0
+        # stationary initial state from its own keyed draw (stream 6, block 0)
+        z = _rng.generator(seed, 6).standard_normal(6)
+        x0 = []
+        for i, P in enumerate(p0):
+            try:
+                Lc = np.linalg.cholesky(P)
+            except np.linalg.LinAlgError:
+                Lc = np.zeros((2, 2))
+            x0.extend((Lc @ z[2 * i:2 * i + 2]).tolist())
+        self.noise = _rng.KeyedNormal(seed, _rng.STREAM_WAVE_LIN, 6)
+        self.j = 0  # index of the knot in self.x
+        self.x = [float(v) for v in x0]  # xi at knot j: (xi1, xi2) per DOF
+
+    def advance(self, j: int, x: list) -> list:
+        """State at knot j+1 from knot j (pure: does not change self)."""
+        z = self.noise.row(j)
+        out = []
+        for d in range(3):
+            a11, a12, a21, a22 = self.ad[d]
+            l11, l21, l22 = self.ld[d]
+            x1, x2 = x[2 * d], x[2 * d + 1]
+            z1, z2 = z[2 * d], z[2 * d + 1]
+            out.append(a11 * x1 + a12 * x2 + l11 * z1)
+            out.append(a21 * x1 + a22 * x2 + l21 * z1 + l22 * z2)
+        return out
+
+    def stationary_std(self) -> list[float]:
+        """sqrt(lam w0 sigma^2) per DOF, eq. (W4) (m, m, rad)."""
+        return [math.sqrt(lm * w * sg * sg) for w, lm, sg in zip(self.w0, self.lam, self.sigma)]
