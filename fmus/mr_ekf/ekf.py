@@ -1,0 +1,690 @@
+"""Multirate extended Kalman wave filter (MR-EKF) on the DP model (9) of the paper.
+
+Plain numpy/scipy, no FMI. Symbols (Fossen 2011, ch. 2):
+
+* eta = [n, e, psi]: north (m), east (m), heading (rad) in the earth-fixed NED frame {n};
+* nu = [u, v, r]: surge (m/s), sway (m/s), yaw rate (rad/s) in the body frame {b};
+* tau = [X, Y, N]: body-frame force (N, N) and moment (N.m);
+* LF / WF: low-frequency (manoeuvring) and first-order wave-frequency motion.
+
+State (18 entries for CS3, paper says 21: READING-NOTES.md, the count does not
+add up for three thrusters; here d has one entry per thruster)::
+
+    x = [xi (6), eta_LF (3), b (3), d (n_thrusters), nu_LF (3)]
+
+Continuous model, paper (4), (7), (8), (9) with the reading-notes fixes::
+
+    xi_dot     = A_w xi + E_w w_w                                   (4)
+    eta_LF_dot = R(psi) nu_LF                                       (2)
+    b_dot      = w_b                                                (3)
+    d_dot      = w_d                                                (7)
+    nu_LF_dot  = M^-1 (-D nu_LF + T(alpha)(u + d) + R(psi)^T b + w_nu)   (8)/(9)
+    eta_m      = eta_LF + C_w xi + w_eta                            (9), C_w picks xi_2, xi_4, xi_6
+
+Deviation: the paper prints ``- R(psi)^T b`` in (8)/(9); the project-wide sign
+convention (docs/INTERFACES.md) is tau_env = +R(psi)^T b, as in the text
+below (3). b is an earth-fixed force bias (N, N, N.m).
+
+Filter step (see :meth:`MrEkf.step`): measurement update at t with the
+channels that delivered a new sample (multirate "delta functions", Benetazzo
+et al. 2012; an innovation gate rejects outliers), then prediction to t + Ts
+with the ZOH input u(t). Each prediction linearises (10) at the current
+estimate and discretises (11) *exactly* by ZOH, via Van Loan's (1978)
+augmented matrix exponential (A_c is singular, so the printed
+A_c^-1 (A_D - I) B form is impossible).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..common.errors import InputError, ParameterError
+from ..common.geometry import drot, rot, thruster_matrix, wrap_angle
+from ..common.vessel import VesselParams
+
+DOFS = ("n", "e", "psi")
+TWO_PI = 2.0 * math.pi
+
+# ---------------------------------------------------------------------------
+# Defaults (model scale, CS3 1:30). See docs/fmus/mr_ekf_model.md for the reasoning.
+# ---------------------------------------------------------------------------
+FROUDE_SCALE = 30.0
+#: rad/s. Table 1 "moderate" sea, full scale w0 in [0.74, 1.11] rad/s; mid value 0.9 rad/s
+#: Froude-scaled to model scale: w0_model = w0_full * sqrt(30) = 4.93 rad/s (T0 = 1.27 s).
+OMEGA0_DEFAULT = 0.9 * math.sqrt(FROUDE_SCALE)
+#: relative damping of the wave model (4); Fossen 2011 sec. 10.2 uses lambda ~ 0.1 for a
+#: linear approximation of a JONSWAP spectrum.
+LAMBDA_DEFAULT = 0.1
+#: wave intensity sigma of (4) per DOF (m s^0.5, m s^0.5, rad s^0.5) for unit-intensity white
+#: w_w (Q_w = 1, see wave_matrices). The stationary std of eta_WF is sigma sqrt(lambda omega0)
+#: = 0.0070 m, 0.0070 m, 0.0070 rad (0.40 deg). Same defaults as the plant's linear wave mode
+#: (fmus/vessel_plant, wf_lin.sigma.*), so that mode matches the filter's model out of the box.
+#: Plausibility at 1:30: moderate Hs ~ 1 m / 30 = 0.033 m gives a wave-elevation std Hs/4 ~
+#: 0.008 m; at T0 = 1.27 s the wave length (2.5 m) is ~ L, so surge/sway respond with O(1).
+SIGMA_DEFAULT = (0.01, 0.01, 0.01)
+WF_STD_DEFAULT = tuple(s * math.sqrt(LAMBDA_DEFAULT * OMEGA0_DEFAULT) for s in SIGMA_DEFAULT)
+
+Q_B_DEFAULT = (1e-3, 1e-3, 1e-4)  # N^2/s, N^2/s, N^2.m^2/s: bias random walk (3)
+Q_D_DEFAULT = 1e-5  # N^2/s per thruster: 100x below Q_b so that b takes common forces
+Q_NU_DEFAULT = (1e-2, 1e-2, 1e-3)  # N^2.s, N^2.s, N^2.m^2.s: unmodelled force w_nu (8)
+R_POS_DEFAULT = 0.01 ** 2  # m^2: position fix std 0.01 m at model scale
+R_PSI_DEFAULT = math.radians(0.2) ** 2  # rad^2: heading std 0.2 deg
+P0_ETA_DEFAULT = (1.0, 1.0, 0.1)  # m^2, m^2, rad^2
+P0_NU_DEFAULT = (0.01, 0.01, 1e-3)  # m^2/s^2, m^2/s^2, rad^2/s^2
+P0_B_DEFAULT = (4.0, 4.0, 1.0)  # N^2, N^2, N^2.m^2
+P0_D_DEFAULT = 0.25  # N^2 per thruster
+#: chi-square gates at false-rejection probability 1e-5: chi2.ppf(1 - 1e-5, 2) and (.., 1)
+GATE_POS_DEFAULT = 23.025850929940457
+GATE_HEAD_DEFAULT = 19.511420964666268
+
+
+# ---------------------------------------------------------------------------
+# Wave model (4)
+# ---------------------------------------------------------------------------
+def wave_matrices(omega0, lam, sigma) -> tuple[np.ndarray, np.ndarray]:
+    """A_w (6x6) and E_w (6x3) of paper (4), K_w = 2 lambda omega0 sigma.
+
+    Per DOF i, xi_{2i-1}_dot = xi_{2i}, xi_{2i}_dot = -w0^2 xi_{2i-1} - 2 lambda w0 xi_{2i} + K_w w,
+    eta_WF,i = xi_{2i} (C_w picks the 2nd state of each block, READING-NOTES.md), i.e.
+    h(s) = K_w s / (s^2 + 2 lambda w0 s + w0^2) (Fossen 2011, eq. 10.50). With unit-intensity
+    white noise w_w (Q_w = I), the stationary variance of eta_WF,i is lambda w0 sigma^2.
+    """
+    w0, lm, sg = (np.asarray(a, float).reshape(3) for a in (omega0, lam, sigma))
+    Aw = np.zeros((6, 6))
+    Ew = np.zeros((6, 3))
+    for i in range(3):
+        Aw[2 * i, 2 * i + 1] = 1.0
+        Aw[2 * i + 1, 2 * i] = -w0[i] ** 2
+        Aw[2 * i + 1, 2 * i + 1] = -2.0 * lm[i] * w0[i]
+        Ew[2 * i + 1, i] = 2.0 * lm[i] * w0[i] * sg[i]
+    return Aw, Ew
+
+
+def wave_stationary_cov(omega0, lam, sigma) -> np.ndarray:
+    """Stationary covariance of xi: A_w P + P A_w^T + E_w E_w^T = 0 (Lyapunov)."""
+    Aw, Ew = wave_matrices(omega0, lam, sigma)
+    P = sla.solve_continuous_lyapunov(Aw, -Ew @ Ew.T)
+    return 0.5 * (P + P.T)
+
+
+def check_wave(omega0, lam, sigma) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validate wave parameters per DOF (n, e, psi); ParameterError names the parameter."""
+    out = []
+    for name, arr, lo, lo_incl, hi in (
+        ("wave.omega0", omega0, 0.0, False, 100.0),
+        ("wave.lambda", lam, 0.0, False, 5.0),
+        ("wave.sigma", sigma, 0.0, True, 10.0),
+    ):
+        a = np.asarray(arr, float)
+        if a.shape != (3,):
+            raise ParameterError(f"'{name}' must have 3 entries (n, e, psi), got shape {a.shape}")
+        for k, v in enumerate(a.tolist()):
+            ok = math.isfinite(v) and (v >= lo if lo_incl else v > lo) and v <= hi
+            if not ok:
+                br = "[" if lo_incl else "("
+                raise ParameterError(f"'{name}.{DOFS[k]}' = {v!r}: allowed range {br}{lo:g}, {hi:g}]")
+        out.append(a.copy())
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------
+# Matrix exponential for small, well-scaled matrices
+# ---------------------------------------------------------------------------
+_PS_DEG = 12  # Taylor degree, evaluated by Paterson-Stockmeyer with blocks of 4
+_PS_THETA = 0.5  # 1-norm after scaling; truncation error <= 0.5^13/13! e^0.5 ~ 3e-14
+_PS_COEF = np.array([[1.0 / math.factorial(4 * j + i) for i in range(4)] for j in range(3)])
+
+
+def expm_ps(Z: np.ndarray, buf: np.ndarray | None = None) -> np.ndarray:
+    """exp(Z) by scaling and squaring with a degree-12 Taylor polynomial evaluated by
+    Paterson-Stockmeyer (Moler & Van Loan 2003, "Nineteen dubious ways...", methods 1 and 3;
+    Higham 2008, Functions of Matrices, sec. 4.4.3). After scaling ||Z||_1 <= 0.5, so the
+    truncation error is below 3e-14 relative. Five matrix products instead of scipy's
+    Pade machinery: it is the filter's hot path (tests compare it with scipy.linalg.expm).
+
+    buf: optional scratch array of shape (4, n, n) whose [0] holds the identity (reused
+    between calls to save allocations; per filter instance, so threads never share it)."""
+    n = Z.shape[0]
+    nrm = float(np.abs(Z).sum(axis=0).max())
+    s = 0
+    if nrm > _PS_THETA:
+        s = int(math.ceil(math.log2(nrm / _PS_THETA)))
+        Z = Z * (0.5 ** s)
+    if buf is None:
+        buf = np.empty((4, n, n))
+        buf[0] = np.eye(n)
+    buf[1] = Z
+    np.matmul(Z, Z, out=buf[2])
+    np.matmul(buf[2], Z, out=buf[3])
+    Z4 = buf[2] @ buf[2]
+    B = (_PS_COEF @ buf.reshape(4, n * n)).reshape(3, n, n)  # B_j = sum_i Z^i / (4j+i)!
+    E = Z4 @ B[2]
+    E += B[1]
+    E = Z4 @ E
+    E += B[0]
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def _inv_spd(S) -> np.ndarray:
+    """Inverse of a 1x1..3x3 symmetric positive definite matrix (the innovation covariance,
+    given as nested lists), by the adjugate: np.linalg.inv costs ~20 us of call overhead for
+    such sizes. S >= R > 0, so it is well conditioned."""
+    k = len(S)
+    if k == 1:
+        return np.array([[1.0 / S[0][0]]])
+    if k == 2:
+        (a, b), (c, d) = S
+        det = a * d - b * c
+        return np.array([[d / det, -b / det], [-c / det, a / det]])
+    (a, b, c), (d, e, f), (g, h, i) = S
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A + b * B + c * C
+    return np.array([[A, c * h - b * i, b * f - c * e],
+                     [B, a * i - c * g, c * d - a * f],
+                     [C, b * g - a * h, a * e - b * d]]) / det
+
+
+# ---------------------------------------------------------------------------
+# Parameters
+# ---------------------------------------------------------------------------
+def _vec(v, n, name):
+    a = np.asarray(v, float).reshape(-1)
+    if a.size == 1 and n > 1:
+        a = np.full(n, float(a[0]))
+    if a.shape != (n,):
+        raise ParameterError(f"'{name}' must have {n} entries, got {a.size}")
+    return a
+
+
+@dataclass
+class EkfParams:
+    """All filter parameters (model scale, SI). Defaults: see module constants and the doc."""
+
+    vessel: VesselParams = field(default_factory=VesselParams)
+    Ts: float = 0.1  # s, filter period (paper Section 3), independent of sensor rates
+    omega0: np.ndarray = field(default_factory=lambda: np.full(3, OMEGA0_DEFAULT))  # rad/s
+    lam: np.ndarray = field(default_factory=lambda: np.full(3, LAMBDA_DEFAULT))  # 1
+    sigma: np.ndarray = field(default_factory=lambda: np.array(SIGMA_DEFAULT))  # m s^0.5, m s^0.5, rad s^0.5
+    q_b: np.ndarray = field(default_factory=lambda: np.array(Q_B_DEFAULT))  # N^2/s, N^2/s, N^2 m^2/s
+    q_d: np.ndarray | float = Q_D_DEFAULT  # N^2/s per thruster
+    q_nu: np.ndarray = field(default_factory=lambda: np.array(Q_NU_DEFAULT))  # N^2 s, N^2 s, N^2 m^2 s
+    r_pos: np.ndarray = field(default_factory=lambda: np.full(2, R_POS_DEFAULT))  # m^2 (n, e)
+    r_psi: float = R_PSI_DEFAULT  # rad^2
+    eta0: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m, m, rad
+    nu0: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m/s, m/s, rad/s
+    b0: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N, N, N.m
+    p0_eta: np.ndarray = field(default_factory=lambda: np.array(P0_ETA_DEFAULT))  # m^2, m^2, rad^2
+    p0_nu: np.ndarray = field(default_factory=lambda: np.array(P0_NU_DEFAULT))  # m^2/s^2, .., rad^2/s^2
+    p0_b: np.ndarray = field(default_factory=lambda: np.array(P0_B_DEFAULT))  # N^2, N^2, N^2 m^2
+    p0_d: np.ndarray | float = P0_D_DEFAULT  # N^2 per thruster
+    gate_pos: float = GATE_POS_DEFAULT  # chi-square threshold, 2 dof; 0 disables
+    gate_head: float = GATE_HEAD_DEFAULT  # chi-square threshold, 1 dof; 0 disables
+
+    def validate(self) -> "EkfParams":
+        self.vessel.validate()
+        nt = self.vessel.n_thrusters
+        if not (math.isfinite(self.Ts) and 1e-4 <= self.Ts <= 10.0):
+            raise ParameterError(f"'Ts' = {self.Ts!r} s: allowed range [0.0001, 10] s")
+        self.omega0, self.lam, self.sigma = check_wave(self.omega0, self.lam, self.sigma)
+        self.q_d = _vec(self.q_d, nt, "Q.d")
+        self.p0_d = _vec(self.p0_d, nt, "P0.d")
+        self.r_pos = _vec(self.r_pos, 2, "R.pos")
+        for name, arr, keys, strict in (
+            ("Q.b", self.q_b, DOFS, False),
+            ("Q.d", self.q_d, [f"[{i + 1}]" for i in range(nt)], False),
+            ("Q.nu", self.q_nu, ("u", "v", "r"), False),
+            ("R", np.r_[self.r_pos, self.r_psi], DOFS, True),
+            ("P0.eta", self.p0_eta, DOFS, True),
+            ("P0.nu", self.p0_nu, ("u", "v", "r"), True),
+            ("P0.b", self.p0_b, DOFS, True),
+            ("P0.d", self.p0_d, [f"[{i + 1}]" for i in range(nt)], True),
+        ):
+            a = np.asarray(arr, float).reshape(-1)
+            for k, v in enumerate(a.tolist()):
+                sep = "" if keys[k].startswith("[") else "."
+                nm = f"{name}{sep}{keys[k]}"
+                if not math.isfinite(v) or v < 0 or (strict and v == 0):
+                    rng = "(0, +inf)" if strict else "[0, +inf)"
+                    why = "a covariance must be positive definite" if strict else "a noise intensity must be >= 0"
+                    raise ParameterError(f"'{nm}' = {v!r}: allowed range {rng} ({why})")
+        for name, arr in (("eta0", self.eta0), ("nu0", self.nu0), ("b0", self.b0)):
+            a = np.asarray(arr, float)
+            if a.shape != (3,) or not np.all(np.isfinite(a)):
+                raise ParameterError(f"'{name}' must be 3 finite numbers")
+        for name, g in (("gate.pos", self.gate_pos), ("gate.head", self.gate_head)):
+            if not (math.isfinite(g) and g >= 0):
+                raise ParameterError(f"'{name}' = {g!r}: allowed range [0, +inf) (0 disables the gate)")
+        return self
+
+
+# ---------------------------------------------------------------------------
+# The filter
+# ---------------------------------------------------------------------------
+class MrEkf:
+    """Multirate EKF on model (9). Deep-copyable (FMU state) and atomic per step.
+
+    Index layout of x (n = 15 + n_thrusters): xi 0:6, eta_LF 6:9, b 9:12,
+    d 12:12+nt, nu_LF 12+nt:15+nt.
+    """
+
+    def __init__(self, params: EkfParams | None = None):
+        p = (params or EkfParams()).validate()
+        self.p = p
+        v = p.vessel
+        nt = v.n_thrusters
+        self.nt = nt
+        self.n = 15 + nt
+        self.nl = 9 + nt  # LF block z = [eta, b, d, nu]
+        self.i_eta, self.i_b, self.i_d, self.i_nu = 6, 9, 12, 12 + nt
+        M = np.asarray(v.M, float)
+        self.M = M
+        self.D = np.asarray(v.D, float)
+        self.Minv = np.linalg.inv(M)
+        self.MinvD = self.Minv @ self.D
+        self.th_x, self.th_y = v.x, v.y
+        self.f_max, self.azimuth, self.alpha0 = v.f_max, v.azimuth, v.alpha0
+        # measurement matrix H of (9): eta_m = eta_LF + C_w xi
+        H = np.zeros((3, self.n))
+        for j in range(3):
+            H[j, self.i_eta + j] = 1.0
+            H[j, 2 * j + 1] = 1.0
+        self.H = H
+        self.Ht = np.ascontiguousarray(H.T)
+        self.Rdiag = np.array([p.r_pos[0], p.r_pos[1], p.r_psi])
+        self.Rdiag_l = self.Rdiag.tolist()
+        # row sets of H and R per channel combination: 0 heading only, 2 position, 3 both
+        self._rowsets = {k: (np.ascontiguousarray(H[r]), self.Rdiag[r].copy())
+                         for k, r in ((0, [2]), (2, [0, 1]), (3, [0, 1, 2]))}
+        self._eye = np.eye(self.n)
+        # state
+        x = np.zeros(self.n)
+        x[6:9] = p.eta0
+        x[8] = wrap_angle(float(x[8]))
+        x[9:12] = p.b0
+        x[self.i_nu:] = p.nu0
+        self.x = x
+        self.omega0, self.lam, self.sigma = p.omega0.copy(), p.lam.copy(), p.sigma.copy()
+        P = np.zeros((self.n, self.n))
+        P[:6, :6] = wave_stationary_cov(self.omega0, self.lam, self.sigma)
+        P[6:9, 6:9] = np.diag(p.p0_eta)
+        P[9:12, 9:12] = np.diag(p.p0_b)
+        P[12:12 + nt, 12:12 + nt] = np.diag(p.p0_d)
+        P[self.i_nu:, self.i_nu:] = np.diag(p.p0_nu)
+        self.P = P
+        self.failed = np.zeros(nt, dtype=bool)
+        # multirate memories, counters and monitoring outputs
+        self.last_pos_count = 0
+        self.last_head_count = 0
+        self.pos_updates = 0
+        self.head_updates = 0
+        self.pos_rejected = 0
+        self.head_rejected = 0
+        self.innov = np.zeros(3)
+        self.nis = 0.0
+        self.nis_dof = 0
+        self.nis_pos = 0.0
+        self.nis_head = 0.0
+        self._set_wave(self.omega0, self.lam, self.sigma)
+
+    # -- wave model --------------------------------------------------------
+    def _set_wave(self, omega0, lam, sigma) -> None:
+        self.Aw, self.Ew = wave_matrices(omega0, lam, sigma)
+        self._wave_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._wave_version = getattr(self, "_wave_version", -1) + 1
+        self._tkey = None  # prediction templates must be rebuilt
+
+    def wave_discrete(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(Phi_w, Qd_w) of the constant wave block, exact (Van Loan 1978), cached per dt."""
+        c = self._wave_cache.get(dt)
+        if c is None:
+            G = self.Ew @ self.Ew.T  # Q_w = I (unit intensity)
+            Z = np.block([[-self.Aw, G], [np.zeros((6, 6)), self.Aw.T]]) * dt
+            F = sla.expm(Z)
+            # C-contiguous copies: a transposed view would deep-copy/pickle into another memory
+            # layout, and BLAS may then round differently (FMU state must be bit-identical).
+            Phi = np.ascontiguousarray(F[6:, 6:].T)
+            Qd = Phi @ F[:6, 6:]
+            c = (Phi, np.ascontiguousarray(0.5 * (Qd + Qd.T)))
+            self._wave_cache[dt] = c
+        return c
+
+    def set_wave_model(self, omega0, lam, sigma) -> None:
+        """Change the wave model (4) on the fly (issue 10), per DOF (n, e, psi):
+        omega0 (rad/s), lam (1), sigma (m s^0.5, m s^0.5, rad s^0.5).
+
+        The state estimate and covariance are kept unchanged, so eta_hat, nu_hat, b_hat,
+        eta_wf_hat do not jump; only A_w, E_w and their discretisation are re-derived
+        (effective from the next prediction)."""
+        w0, lm, sg = check_wave(omega0, lam, sigma)
+        self.omega0, self.lam, self.sigma = w0, lm, sg
+        self._set_wave(w0, lm, sg)
+
+    # -- model (9) and Jacobian (10) ---------------------------------------
+    def thrust_matrix(self, alpha, failed=None) -> np.ndarray:
+        """T(alpha) of (6) for the filter's thrusters; a failed thruster's column is zero
+        (its u and d have no effect, documented in docs/fmus/mr_ekf_model.md).
+        Fixed (non-azimuth) thrusters use their alpha0 whatever alpha says."""
+        a = np.where(self.azimuth, np.asarray(alpha, float)[: self.nt], self.alpha0)
+        T = thruster_matrix(a, self.th_x, self.th_y)
+        if failed is not None:
+            T = T * (~np.asarray(failed, bool)[: self.nt])
+        return T
+
+    def _lf_parts(self, z, Teff, uu):
+        """Continuous LF drift f_lf(z) and Jacobian A_lf = df_lf/dz for z = [eta, b, d, nu]."""
+        nt, nl = self.nt, self.nl
+        psi = z[2]
+        R = rot(psi)
+        dR = drot(psi)
+        b = z[3:6]
+        d = z[6:6 + nt]
+        nu = z[nl - 3:]
+        Minv = self.Minv
+        MT = Minv @ Teff
+        A = np.zeros((nl, nl))
+        A[0:3, nl - 3:] = R  # d(R nu)/dnu
+        A[0:3, 2] = dR @ nu  # d(R(psi) nu)/dpsi (reading notes on (9))
+        A[nl - 3:, 2] = Minv @ (dR.T @ b)  # d(M^-1 R(psi)^T b)/dpsi
+        A[nl - 3:, 3:6] = Minv @ R.T  # tau_env = +R^T b
+        A[nl - 3:, 6:6 + nt] = MT  # T (u + d), (7)
+        A[nl - 3:, nl - 3:] = -self.MinvD
+        f = np.zeros(nl)
+        f[0:3] = R @ nu  # (2)
+        f[nl - 3:] = MT @ (uu + d) + Minv @ (R.T @ b) - self.MinvD @ nu  # (8)
+        return f, A
+
+    def f_continuous(self, x, u, alpha, failed=None) -> np.ndarray:
+        """Drift of model (9): x_dot = f(x, u) without noise. u: thrust (N) per thruster."""
+        x = np.asarray(x, float)
+        Teff = self.thrust_matrix(alpha, failed)
+        f_lf, _ = self._lf_parts(x[6:], Teff, self._u_eff(u, failed))
+        return np.r_[self.Aw @ x[:6], f_lf]
+
+    def jacobian(self, x, u, alpha, failed=None) -> np.ndarray:
+        """A_c = df/dx of (10), analytic, n x n."""
+        x = np.asarray(x, float)
+        Teff = self.thrust_matrix(alpha, failed)
+        _, A_lf = self._lf_parts(x[6:], Teff, self._u_eff(u, failed))
+        A = np.zeros((self.n, self.n))
+        A[:6, :6] = self.Aw
+        A[6:, 6:] = A_lf
+        return A
+
+    def process_noise(self, failed=None) -> np.ndarray:
+        """Continuous process-noise intensity E Q E^T of (9) (n x n), Q = diag(Q_w=I, Q_b, Q_d, Q_nu)."""
+        G = np.zeros((self.n, self.n))
+        G[:6, :6] = self.Ew @ self.Ew.T
+        G[6:, 6:] = self._lf_noise(failed)
+        return G
+
+    def _lf_noise(self, failed) -> np.ndarray:
+        nt, nl = self.nt, self.nl
+        G = np.zeros((nl, nl))
+        G[3:6, 3:6] = np.diag(self.p.q_b)
+        qd = self.p.q_d if failed is None else np.where(np.asarray(failed, bool)[:nt], 0.0, self.p.q_d)
+        G[6:6 + nt, 6:6 + nt] = np.diag(qd)
+        G[nl - 3:, nl - 3:] = self.Minv @ np.diag(self.p.q_nu) @ self.Minv.T  # E_nu = M^-1
+        return G
+
+    def _u_eff(self, u, failed) -> np.ndarray:
+        """Commanded thrust clipped to +-f_max (what the plant can deliver); 0 if failed."""
+        uu = np.clip(np.asarray(u, float)[: self.nt], -self.f_max, self.f_max)
+        if failed is not None:
+            uu = np.where(np.asarray(failed, bool)[: self.nt], 0.0, uu)
+        return uu
+
+    # -- discretisation (11) ------------------------------------------------
+    def discretize_lf(self, z, Teff, uu, G_lf, dt):
+        """Exact ZOH discretisation of the LF block linearised at z (10)-(11).
+
+        Augment z with a constant 1 so the affine drift f(z0) becomes part of the state
+        matrix, A_a = [[A, f], [0, 0]], G_a = diag(G, 0), and use Van Loan (1978):
+        expm([[-A_a, G_a], [0, A_a^T]] dt) = [[., F12], [0, F22]], Phi_a = F22^T,
+        Q_a = Phi_a F12. Then Phi_a = [[A_D, dz], [0, 1]] with dz = int_0^dt e^{A s} ds f(z0)
+        (the step of the linearised model) and Q_D = Q_a[:nl, :nl]. One matrix exponential
+        gives A_D, the predicted increment and Q_D; no A^-1 is needed.
+        Returns (A_D, dz, Q_D)."""
+        nl = self.nl
+        m = nl + 1
+        f, A = self._lf_parts(z, Teff, uu)
+        Z = np.zeros((2 * m, 2 * m))
+        Z[:nl, :nl] = -A
+        Z[:nl, nl] = -f
+        Z[:nl, m:m + nl] = G_lf
+        Z[m:m + nl, m:m + nl] = A.T
+        Z[m + nl, m:m + nl] = f
+        Z *= dt
+        F = expm_ps(Z)
+        Phi_a = F[m:, m:].T
+        Qa = Phi_a[:nl, :] @ F[:m, m:m + nl]
+        return Phi_a[:nl, :nl], Phi_a[:nl, nl], 0.5 * (Qa + Qa.T)
+
+    # -- the filter step ---------------------------------------------------
+    def _prepare(self, Teff, G_lf, dt, key) -> None:
+        """(Re)build the scratch templates holding everything constant over a run of
+        predictions with the same thruster matrix, failure mask, dt and wave model:
+        the constant entries of the Van Loan matrix and of the full Phi and Q_D."""
+        if key == self._tkey:
+            return
+        nt, nl, n = self.nt, self.nl, self.n
+        m = nl + 1
+        MT = self.Minv @ Teff
+        A = np.zeros((nl, nl))
+        A[nl - 3:, 6:6 + nt] = MT  # d nu_dot / d d = M^-1 T, (7)
+        A[nl - 3:, nl - 3:] = -self.MinvD
+        Z = np.zeros((2 * m, 2 * m))
+        Z[:nl, m:m + nl] = G_lf * dt
+        Phi_w, Qd_w = self.wave_discrete(dt)
+        Phi = np.zeros((n, n))
+        Phi[:6, :6] = Phi_w
+        Qf = np.zeros((n, n))
+        Qf[:6, :6] = Qd_w
+        buf = np.empty((4, 2 * m, 2 * m))
+        buf[0] = np.eye(2 * m)
+        self._A, self._Z, self._Phi, self._Qf, self._buf = A, Z, Phi, Qf, buf
+        self._Teff, self._Phi_w = Teff, Phi_w
+        self._tkey = key
+
+    def _predict(self, x, P, uu, dt):
+        """One prediction over dt (after :meth:`_prepare`): nonlinear-consistent state step
+        x+ = [Phi_w xi; z + int_0^dt e^{A s} ds f(z)] and P+ = Phi P Phi^T + Q_D, with A, Phi,
+        Q_D from the exact ZOH/Van Loan discretisation of (10)-(11) (see discretize_lf, which
+        this fast path reproduces; it only writes the psi-dependent entries)."""
+        nl = self.nl
+        m = nl + 1
+        nt = self.nt
+        z = x[6:]
+        psi = float(z[2])
+        c, s = math.cos(psi), math.sin(psi)
+        n0, n1, n2 = z[nl - 3:].tolist()
+        b0, b1, b2 = z[3:6].tolist()
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # (2)
+        Minv = self.Minv
+        MinvRT = Minv @ R.T
+        A = self._A
+        A[0:3, nl - 3:] = R
+        A[0, 2] = -s * n0 - c * n1  # d(R nu)/dpsi = R'(psi) nu
+        A[1, 2] = c * n0 - s * n1
+        A[nl - 3:, 2] = Minv @ np.array([-s * b0 + c * b1, -c * b0 - s * b1, 0.0])  # M^-1 R'(psi)^T b
+        A[nl - 3:, 3:6] = MinvRT
+        # nu_dot = M^-1 (T (u + d) + R^T b - D nu), (7)-(8) with tau_env = +R^T b
+        tau = self._Teff @ (uu + z[6:6 + nt]) + np.array([c * b0 + s * b1, c * b1 - s * b0, b2])
+        tau -= self.D @ z[nl - 3:]
+        nudot = Minv @ tau
+        Z = self._Z
+        np.multiply(A, -dt, out=Z[:nl, :nl])
+        np.multiply(A.T, dt, out=Z[m:m + nl, m:m + nl])
+        Z[0, nl] = -dt * (c * n0 - s * n1)
+        Z[1, nl] = -dt * (s * n0 + c * n1)
+        Z[2, nl] = -dt * n2
+        Z[nl - 3:nl, nl] = -dt * nudot
+        Z[m + nl, m:m + 3] = -Z[0:3, nl]
+        Z[m + nl, m + nl - 3:m + nl] = dt * nudot
+        F = expm_ps(Z, self._buf)
+        Phi_a = F[m:, m:].T
+        Phi, Qf = self._Phi, self._Qf
+        Phi[6:, 6:] = Phi_a[:nl, :nl]
+        Qf[6:, 6:] = Phi_a[:nl, :] @ F[:m, m:m + nl]
+        xn = np.empty_like(x)
+        xn[:6] = self._Phi_w @ x[:6]
+        xn[6:] = z + Phi_a[:nl, nl]
+        xn[8] = wrap_angle(float(xn[8]))
+        Pn = Phi @ P @ Phi.T
+        Pn += Qf
+        return xn, Pn
+
+    def _update(self, x, P, em, pos_new, head_new, st):
+        """Measurement update with the channels that have a new sample (multirate delta
+        functions: H_k = Delta_k H, READING-NOTES.md). Innovation gate: chi-square test per
+        sensor on the *prior* S = H P H^T + R (so a grown P after a dropout widens it).
+        Joseph-form covariance update (Simon 2006, eq. 5.19), valid for any gain."""
+        xl = x.tolist()
+        # (9): predicted measurement eta_LF + C_w xi; heading innovation wrapped to (-pi, pi]
+        y = [em[0] - xl[6] - xl[1], em[1] - xl[7] - xl[3], wrap_angle(em[2] - xl[8] - xl[5])]
+        PHt = P @ self.Ht
+        S = (self.H @ PHt).tolist()
+        Rd = self.Rdiag_l
+        rows = []
+        if pos_new:
+            st["innov"][:2] = y[:2]
+            a, bb, d = S[0][0] + Rd[0], S[0][1], S[1][1] + Rd[1]
+            det = a * d - bb * bb
+            nis_p = (d * y[0] * y[0] - 2.0 * bb * y[0] * y[1] + a * y[1] * y[1]) / det
+            st["nis_pos"] = nis_p
+            # the first fix is never gated: the prior (eta0, P0) is a guess, not data
+            if self.p.gate_pos <= 0 or nis_p <= self.p.gate_pos or st["pos_updates"] == 0:
+                rows += [0, 1]
+                st["pos_updates"] += 1
+            else:
+                st["pos_rejected"] += 1
+        if head_new:
+            st["innov"][2] = y[2]
+            nis_h = y[2] * y[2] / (S[2][2] + Rd[2])
+            st["nis_head"] = nis_h
+            if self.p.gate_head <= 0 or nis_h <= self.p.gate_head or st["head_updates"] == 0:
+                rows.append(2)
+                st["head_updates"] += 1
+            else:
+                st["head_rejected"] += 1
+        st["nis"], st["nis_dof"] = 0.0, 0
+        if not rows:
+            return x, P
+        Sr = [[S[i][j] + (Rd[i] if i == j else 0.0) for j in rows] for i in rows]
+        Sinv = _inv_spd(Sr)
+        yr = np.array([y[i] for i in rows])
+        Hr, Rr = self._rowsets[len(rows) if rows[0] == 0 else 0]
+        K = PHt[:, rows] @ Sinv  # K = P H^T S^-1
+        Sy = Sinv @ yr
+        st["nis"] = float(yr @ Sy)
+        st["nis_dof"] = len(rows)
+        xn = x + PHt[:, rows] @ Sy  # = x + K y
+        xn[8] = wrap_angle(float(xn[8]))
+        IKH = self._eye - K @ Hr
+        Pn = IKH @ P @ IKH.T
+        Pn += (K * Rr) @ K.T  # Joseph form: (I-KH) P (I-KH)^T + K R K^T
+        return xn, Pn
+
+    def step(self, eta_m, pos_count: int, head_count: int, u, alpha, failed=None, h: float | None = None):
+        """One communication step [t, t+h], h = k Ts (k >= 1, default h = Ts).
+
+        1. Thruster-failure flags (known to the DP system) zero that thruster's u and d.
+        2. Measurement update at t with eta_m(t) for the channels whose sample counter changed
+           since the last step (multirate delta functions; innovation gate).
+        3. k predictions of Ts with the ZOH input u(t), alpha(t).
+
+        After the call the estimate is x_hat(t+h | measurements up to t): the outputs
+        depend on the state only, there is no direct feedthrough. Atomic: all work is
+        done on copies, committed at the end; an exception leaves the filter unchanged."""
+        Ts = self.p.Ts
+        nt = self.nt
+        if h is None:
+            k = 1
+        else:
+            h = float(h)
+            k = int(round(h / Ts))
+            if k < 1 or abs(k * Ts - h) > 1e-9 * max(1.0, h):
+                raise InputError(f"communication step h = {h!r} s must be a whole multiple (>= 1) of Ts = {Ts!r} s")
+        em = [float(v) for v in eta_m]
+        if len(em) != 3 or not all(math.isfinite(v) for v in em):
+            raise InputError(f"'eta_m' = {em!r} must be 3 finite numbers (n m, e m, psi rad)")
+        u = np.asarray(u, float)[:nt]
+        alpha = np.asarray(alpha, float)[:nt]
+        if u.shape != (nt,) or alpha.shape != (nt,) or not math.isfinite(float(u.sum() + alpha.sum())):
+            raise InputError(f"'thrust_cmd'/'alpha_cmd' must be {nt} finite numbers (N, rad)")
+        fl = np.zeros(nt, bool) if failed is None else np.array(failed, bool).reshape(-1)[:nt]
+        x, P = self.x, self.P  # never modified in place below (copied before any write)
+        # 1. failure flags: a newly failed thruster's d is set to 0 with zero variance
+        #    (it has no effect any more); a restored one restarts from d = 0, P0.d.
+        if fl.tolist() != self.failed.tolist():
+            x, P = x.copy(), P.copy()
+            for i in np.flatnonzero(fl != self.failed):
+                j = self.i_d + i
+                x[j] = 0.0
+                P[j, :] = 0.0
+                P[:, j] = 0.0
+                if not fl[i]:
+                    P[j, j] = self.p.p0_d[i]
+        st = dict(innov=self.innov.copy(), nis_pos=self.nis_pos, nis_head=self.nis_head,
+                  pos_updates=self.pos_updates, head_updates=self.head_updates,
+                  pos_rejected=self.pos_rejected, head_rejected=self.head_rejected)
+        pos_new = int(pos_count) != self.last_pos_count
+        head_new = int(head_count) != self.last_head_count
+        if pos_new or head_new:
+            x, P = self._update(x, P, em, pos_new, head_new, st)
+        else:
+            st["nis"], st["nis_dof"] = 0.0, 0
+        key = (fl.tolist(), Ts, self._wave_version)
+        al = alpha.tolist()
+        if key != self._tkey:
+            self._prepare(self.thrust_matrix(alpha, fl), self._lf_noise(fl), Ts, key)
+            self._alpha_key = al
+        elif al != self._alpha_key:  # azimuths moved: only the M^-1 T(alpha) block changes
+            Teff = self.thrust_matrix(alpha, fl)
+            self._A[self.nl - 3:, 6:6 + nt] = self.Minv @ Teff
+            self._Teff = Teff
+            self._alpha_key = al
+        uu = np.minimum(np.maximum(u, -self.f_max), self.f_max)  # what the plant can deliver
+        uu[fl] = 0.0
+        for _ in range(k):
+            x, P = self._predict(x, P, uu, Ts)
+        P = 0.5 * (P + P.T)
+        if not math.isfinite(float(x.sum() + P.sum())):
+            raise FloatingPointError("filter state became non-finite; step refused, state kept")
+        # commit
+        self.x, self.P, self.failed = x, P, fl
+        self.last_pos_count, self.last_head_count = int(pos_count), int(head_count)
+        self.innov = st["innov"]
+        self.nis, self.nis_dof = st["nis"], st["nis_dof"]
+        self.nis_pos, self.nis_head = st["nis_pos"], st["nis_head"]
+        self.pos_updates, self.head_updates = st["pos_updates"], st["head_updates"]
+        self.pos_rejected, self.head_rejected = st["pos_rejected"], st["head_rejected"]
+
+    # -- views ---------------------------------------------------------------
+    @property
+    def eta_hat(self) -> np.ndarray:
+        return self.x[6:9].copy()
+
+    @property
+    def nu_hat(self) -> np.ndarray:
+        return self.x[self.i_nu:].copy()
+
+    @property
+    def b_hat(self) -> np.ndarray:
+        return self.x[9:12].copy()
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        return self.x[12:12 + self.nt].copy()
+
+    @property
+    def eta_wf_hat(self) -> np.ndarray:
+        return self.x[[1, 3, 5]].copy()
+
+    @property
+    def xi_hat(self) -> np.ndarray:
+        return self.x[:6].copy()

@@ -1,0 +1,299 @@
+"""Thin FMI 2.0 adapter of the MR-EKF wave filter (:mod:`.ekf`). See docs/fmus/mr_ekf_model.md.
+
+Semantics of one doStep(t, h): the inputs are the values at t (eta_m(t), the sample
+counters, the thrust and azimuth commands held over [t, t+h)). The filter updates with
+the channels whose counter changed, then predicts to t+h. Outputs after the call are the
+estimate at t+h given measurements up to t: they depend on the state only (no direct
+feedthrough, ``depends_on=[]``).
+"""
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+
+from ..common.adapter import FmuAdapter
+from ..common.errors import ParameterError
+from ..common.variables import Var, indexed
+from ..common.vessel import MAX_THRUSTERS, VesselParams, vessel_vars
+from . import ekf as E
+from . import wave_id as WID
+
+_DOF = ("n", "e", "psi")
+_DOF_B = ("u", "v", "r")
+_U_ETA = ("m", "m", "rad")
+_U_NU = ("m/s", "m/s", "rad/s")
+_U_B = ("N", "N", "N.m")
+
+
+def _par(name, start, unit, desc, mn=None, mx=None, variability=None, typ="Real"):
+    return Var(name, type=typ, causality="parameter", start=start, unit=unit if typ == "Real" else None,
+               description=desc, min=mn, max=mx, variability=variability)
+
+
+def _out(name, unit, desc, typ="Real"):
+    return Var(name, type=typ, causality="output", unit=unit if typ == "Real" else None, description=desc,
+               depends_on=[])
+
+
+class MrEkfFmu(FmuAdapter):
+    MODEL_NAME = "mr_ekf"
+    DESCRIPTION = ("Multirate extended Kalman wave filter (paper Sec. 3, model (9)) for DP of CyberShip III: "
+                   "estimates eta_LF, nu_LF, wave motion, bias b and thruster disturbance d")
+    DEFAULT_STEP = 0.1
+    wave_id = None  # issue 10: WaveIdentifier when wave_id.enabled, set in create_model
+
+    @classmethod
+    def declare(cls) -> list[Var]:
+        v: list[Var] = []
+        # ---------------- inputs
+        for k, d in enumerate(_DOF):
+            v.append(Var(f"eta_m.{d}", causality="input", unit=_U_ETA[k],
+                         description=f"measured {d} (eta_m of (9)), held between samples, from the plant"))
+        v.append(Var("pos.count", type="Integer", causality="input",
+                     description="position samples delivered so far; a change since the last step = new fix"))
+        v.append(Var("head.count", type="Integer", causality="input",
+                     description="heading samples delivered so far; a change since the last step = new sample"))
+        for i, n in enumerate(indexed("thrust_cmd", MAX_THRUSTERS), 1):
+            v.append(Var(n, causality="input", unit="N",
+                         description=f"commanded thrust u_{i} of thruster {i}, the u of (9); clipped to +-f_max"))
+        for i, n in enumerate(indexed("alpha_cmd", MAX_THRUSTERS), 1):
+            v.append(Var(n, causality="input", unit="rad",
+                         description=f"commanded azimuth alpha_{i} of thruster {i}, (6); ignored for fixed thrusters"))
+        for i, n in enumerate(indexed("thruster_failed", MAX_THRUSTERS), 1):
+            v.append(Var(n, type="Boolean", causality="input",
+                         description=f"thruster {i} known failed by the DP system: its u and d are zeroed in the model"))
+        # ---------------- parameters
+        v += vessel_vars()
+        v.append(_par("Ts", 0.1, "s", "filter period Ts of (11); the communication step must be a whole multiple",
+                      1e-4, 10.0))
+        for k, d in enumerate(_DOF):
+            v.append(_par(f"wave.omega0.{d}", E.OMEGA0_DEFAULT, "rad/s",
+                          f"dominant wave frequency omega0 of (4), {d}; default Table 1 moderate 0.9 rad/s full "
+                          f"scale x sqrt(30) (Froude, model scale). Tunable: a change re-derives the discretisation",
+                          0.0, 100.0, "tunable"))
+            v.append(_par(f"wave.lambda.{d}", E.LAMBDA_DEFAULT, "1",
+                          f"relative damping lambda of (4), {d}; default 0.1 (Fossen 2011 sec. 10.2). Tunable",
+                          0.0, 5.0, "tunable"))
+            v.append(_par(f"wave.sigma.{d}", E.SIGMA_DEFAULT[k], _U_ETA[k],
+                          f"wave intensity sigma of (4), {d}, K_w = 2 lambda omega0 sigma, w_w unit intensity "
+                          f"(strictly {_U_ETA[k]}.s^0.5); std of eta_WF = sigma sqrt(lambda omega0); default gives "
+                          f"std {E.WF_STD_DEFAULT[k]:.4g} {_U_ETA[k]}. Tunable", 0.0, 10.0, "tunable"))
+        for k, d in enumerate(_DOF):
+            v.append(_par(f"Q.b.{d}", E.Q_B_DEFAULT[k], ("N2/s", "N2/s", "N2.m2/s")[k],
+                          f"intensity Q_b of the earth-fixed bias random walk (3), {d}", 0.0))
+        for i in range(1, MAX_THRUSTERS + 1):
+            v.append(_par(f"Q.d[{i}]", E.Q_D_DEFAULT, "N2/s",
+                          f"intensity Q_d of the thruster-{i} disturbance random walk (7); default 100x below Q_b "
+                          f"so b takes common forces (b and d are not separable at constant heading)", 0.0))
+        for k, d in enumerate(_DOF_B):
+            v.append(_par(f"Q.nu.{d}", E.Q_NU_DEFAULT[k], ("N2.s", "N2.s", "N2.m2.s")[k],
+                          f"intensity Q_nu of the unmodelled force/moment w_nu of (8), {d}", 0.0))
+        v.append(_par("R.n", E.R_POS_DEFAULT, "m2", "position fix noise variance, north (0.01 m std)", 0.0))
+        v.append(_par("R.e", E.R_POS_DEFAULT, "m2", "position fix noise variance, east (0.01 m std)", 0.0))
+        v.append(_par("R.psi", E.R_PSI_DEFAULT, "rad2", "heading noise variance (0.2 deg std)", 0.0))
+        for k, d in enumerate(_DOF):
+            v.append(_par(f"eta0.{d}", 0.0, _U_ETA[k], f"initial estimate of eta_LF, {d}"))
+        for k, d in enumerate(_DOF_B):
+            v.append(_par(f"nu0.{d}", 0.0, _U_NU[k], f"initial estimate of nu_LF, {d}"))
+        for k, d in enumerate(_DOF):
+            v.append(_par(f"b0.{d}", 0.0, _U_B[k], f"initial estimate of the bias b, {d}"))
+        for k, d in enumerate(_DOF):
+            v.append(_par(f"P0.eta.{d}", E.P0_ETA_DEFAULT[k], ("m2", "m2", "rad2")[k],
+                          f"initial variance of eta_LF, {d} (> 0)", 0.0))
+        for k, d in enumerate(_DOF_B):
+            v.append(_par(f"P0.nu.{d}", E.P0_NU_DEFAULT[k], ("m2/s2", "m2/s2", "rad2/s2")[k],
+                          f"initial variance of nu_LF, {d} (> 0)", 0.0))
+        for k, d in enumerate(_DOF):
+            v.append(_par(f"P0.b.{d}", E.P0_B_DEFAULT[k], ("N2", "N2", "N2.m2")[k],
+                          f"initial variance of b, {d} (> 0)", 0.0))
+        for i in range(1, MAX_THRUSTERS + 1):
+            v.append(_par(f"P0.d[{i}]", E.P0_D_DEFAULT, "N2", f"initial variance of d_{i} (> 0)", 0.0))
+        v.append(_par("gate.pos", E.GATE_POS_DEFAULT, "1",
+                      "chi-square gate on a position fix's NIS (2 dof); default chi2 quantile at 1e-5 false "
+                      "rejection; 0 disables", 0.0))
+        v.append(_par("gate.head", E.GATE_HEAD_DEFAULT, "1",
+                      "chi-square gate on a heading sample's NIS (1 dof); default chi2 quantile at 1e-5; 0 disables",
+                      0.0))
+        v += _wave_id_params()  # issue 10: in-loop wave identification
+        # ---------------- outputs
+        for k, d in enumerate(_DOF):
+            v.append(_out(f"eta_hat.{d}", _U_ETA[k], f"estimate of eta_LF, {d}, at t+h given data up to t"))
+        for k, d in enumerate(_DOF_B):
+            v.append(_out(f"nu_hat.{d}", _U_NU[k], f"estimate of nu_LF, {d}"))
+        for k, d in enumerate(_DOF):
+            v.append(_out(f"eta_wf_hat.{d}", _U_ETA[k], f"estimate of the wave motion eta_WF = C_w xi, {d}"))
+        for k, d in enumerate(_DOF):
+            v.append(_out(f"b_hat.{d}", _U_B[k], f"estimate of the earth-fixed bias b, {d} (tau_env = R^T b)"))
+        for i in range(1, MAX_THRUSTERS + 1):
+            v.append(_out(f"d_hat[{i}]", "N", f"estimate of the thruster-{i} disturbance d_{i} (0 if unused/failed)"))
+        for k, d in enumerate(_DOF):
+            v.append(_out(f"innov.{d}", _U_ETA[k], f"innovation of the last {d} sample (accepted or not); heading wrapped"))
+        v.append(_out("nis", "1", "normalized innovation squared of this step's accepted update (0 if none)"))
+        v.append(_out("nis.dof", "1", "number of channels in this step's accepted update (0..3)", "Integer"))
+        v.append(_out("nis.pos", "1", "NIS of the last position fix (the gate statistic), accepted or not"))
+        v.append(_out("nis.head", "1", "NIS of the last heading sample (the gate statistic), accepted or not"))
+        v.append(_out("P.trace", "1", "trace of P (mixed units: health indicator only)"))
+        for k, d in enumerate(_DOF):
+            v.append(_out(f"P.eta.{d}", ("m2", "m2", "rad2")[k], f"variance of the eta_LF estimate, {d}"))
+        for k, d in enumerate(_DOF_B):
+            v.append(_out(f"P.nu.{d}", ("m2/s2", "m2/s2", "rad2/s2")[k], f"variance of the nu_LF estimate, {d}"))
+        v.append(_out("pos.updates", "1", "position measurement updates done", "Integer"))
+        v.append(_out("head.updates", "1", "heading measurement updates done", "Integer"))
+        v.append(_out("pos.rejected", "1", "position fixes refused by the innovation gate", "Integer"))
+        v.append(_out("head.rejected", "1", "heading samples refused by the innovation gate", "Integer"))
+        v += _wave_id_outputs()  # issue 10
+        return v
+
+    # ------------------------------------------------------------------ hooks
+    @staticmethod
+    def params_from_fmi(p: dict[str, Any]) -> E.EkfParams:
+        vessel = VesselParams.from_fmi(p)
+        nt = vessel.n_thrusters
+        g = lambda names: np.array([p[n] for n in names], float)  # noqa: E731
+        return E.EkfParams(
+            vessel=vessel,
+            Ts=float(p["Ts"]),
+            omega0=g([f"wave.omega0.{d}" for d in _DOF]),
+            lam=g([f"wave.lambda.{d}" for d in _DOF]),
+            sigma=g([f"wave.sigma.{d}" for d in _DOF]),
+            q_b=g([f"Q.b.{d}" for d in _DOF]),
+            q_d=g([f"Q.d[{i}]" for i in range(1, nt + 1)]),
+            q_nu=g([f"Q.nu.{d}" for d in _DOF_B]),
+            r_pos=g(["R.n", "R.e"]),
+            r_psi=float(p["R.psi"]),
+            eta0=g([f"eta0.{d}" for d in _DOF]),
+            nu0=g([f"nu0.{d}" for d in _DOF_B]),
+            b0=g([f"b0.{d}" for d in _DOF]),
+            p0_eta=g([f"P0.eta.{d}" for d in _DOF]),
+            p0_nu=g([f"P0.nu.{d}" for d in _DOF_B]),
+            p0_b=g([f"P0.b.{d}" for d in _DOF]),
+            p0_d=g([f"P0.d[{i}]" for i in range(1, nt + 1)]),
+            gate_pos=float(p["gate.pos"]),
+            gate_head=float(p["gate.head"]),
+        )
+
+    def create_model(self, params: dict[str, Any]) -> None:
+        self.model = E.MrEkf(self.params_from_fmi(params))
+        idx = self._index
+        self._wave_vrs = [idx[f"wave.{k}.{d}"] for k in ("omega0", "lambda", "sigma") for d in _DOF]
+        self.wave_id = _make_wave_id(params, self.model)  # issue 10 (None if disabled)
+
+    def _outputs(self) -> list[Any]:
+        m = self.model
+        x, P = m.x, m.P
+        nt = m.nt
+        d = [0.0] * MAX_THRUSTERS
+        d[:nt] = x[12:12 + nt].tolist()
+        diag = np.diag(P)
+        return (
+            x[6:9].tolist() + x[m.i_nu:].tolist() + x[[1, 3, 5]].tolist() + x[9:12].tolist() + d
+            + m.innov.tolist() + [m.nis, m.nis_dof, m.nis_pos, m.nis_head, float(diag.sum())]
+            + diag[6:9].tolist() + diag[m.i_nu:].tolist()
+            + [m.pos_updates, m.head_updates, m.pos_rejected, m.head_rejected]
+            + _wave_id_values(self.wave_id, m)
+        )
+
+    def initial_outputs(self):
+        return self._outputs()
+
+    def _sync_wave(self) -> None:
+        """Tunable wave parameters: apply a change through set_wave_model (no estimate jump)."""
+        vals = [self._v[i] for i in self._wave_vrs]
+        m = self.model
+        cur = m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()
+        if vals != cur:
+            try:
+                m.set_wave_model(vals[0:3], vals[3:6], vals[6:9])
+            except ParameterError as e:
+                raise ParameterError(f"tunable wave parameters refused: {e}") from None
+
+    def step_model(self, t: float, h: float, inputs: list[Any]):
+        self._sync_wave()
+        M = MAX_THRUSTERS
+        eta_m = inputs[0:3]
+        pos_c, head_c = inputs[3], inputs[4]
+        u = inputs[5:5 + M]
+        alpha = inputs[5 + M:5 + 2 * M]
+        failed = inputs[5 + 2 * M:5 + 3 * M]
+        if self.wave_id is not None:  # issue 10: record eta_m, re-identify when due
+            self._wave_id_step(t, eta_m, pos_c, head_c)
+        self.model.step(eta_m, pos_c, head_c, u, alpha, failed, h)
+        return self._outputs()
+
+    # -- issue 10: in-loop wave identification (fmus/mr_ekf/wave_id.py) -------------
+    def _wave_id_step(self, t, eta_m, pos_c, head_c) -> None:
+        m = self.model
+        wid = self.wave_id
+        wid.step(t, eta_m, int(pos_c) != m.last_pos_count, int(head_c) != m.last_head_count, m)
+        for msg in wid.log:
+            self.log(f"[{self.MODEL_NAME}:{self.instance_name}] wave_id: {msg}")
+        wid.log.clear()
+        # the tunable wave.* parameters show the model in use, so _sync_wave keeps it
+        for i, val in zip(self._wave_vrs, m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()):
+            self._v[i] = val
+
+    def get_model_state(self) -> Any:
+        return copy.deepcopy((self.model, self.wave_id))
+
+    def set_model_state(self, state: Any) -> None:
+        self.model, self.wave_id = copy.deepcopy(state)
+
+
+# ---------------------------------------------------------------------------
+# issue 10: wave identification variables (owned by fmus/mr_ekf/wave_id.py's author)
+# ---------------------------------------------------------------------------
+_SEA_STATES = ("any", "calm", "moderate", "high")
+
+
+def _wave_id_params() -> list[Var]:
+    return [
+        _par("wave_id.enabled", False, None, "re-identify the wave model (4) in the loop from eta_m "
+             "(Fossen & Perez 2009, paper Sec. 2.2; docs/WAVE_ID.md)", typ="Boolean"),
+        _par("wave_id.interval", WID.INTERVAL_DEFAULT, "s", "time between identifications; default 20 min "
+             "full scale (paper Sec. 2.2) Froude-scaled: 1200/sqrt(30) s", 1.0, 1e6),
+        _par("wave_id.window", WID.INTERVAL_DEFAULT, "s", "length of the recorded eta_m window used by one "
+             "identification (default = interval)", 1.0, 1e6),
+        _par("wave_id.heading_threshold", WID.HEADING_THRESHOLD_DEFAULT, "rad", "a heading change larger than "
+             "this restarts the window and re-identifies when it is full (assumption: 10 deg)", 1e-3, 3.1416),
+        _par("wave_id.sea_state", 0, None, "Table 1 band a credible spectral peak must lie in: 0 any "
+             "(0.53-1.8 rad/s full scale), 1 calm, 2 moderate, 3 high", 0, 3, typ="Integer"),
+        _par("wave_id.scale", WID.FROUDE_SCALE_DEFAULT, "1", "Froude scale of the Table 1 bands: "
+             "omega_model = omega_full sqrt(scale); 30 = CS3, 1 = full scale", 1.0, 1000.0),
+        _par("wave_id.min_peak_ratio", 10.0, "1", "refuse unless PSD peak / noise floor >= this (10 dB)",
+             1.0, 1e6),
+    ]
+
+
+def _wave_id_outputs() -> list[Var]:
+    v = [_out("wave_id.runs", "1", "identifications run so far", "Integer"),
+         _out("wave_id.updates", "1", "DOF wave models updated by identification so far", "Integer"),
+         _out("wave_id.refusals", "1", "DOF identifications refused as not credible so far", "Integer")]
+    for k, d in enumerate(_DOF):
+        v.append(_out(f"wave_id.omega0.{d}", "rad/s", f"wave model (4) omega0 in use, {d}"))
+    for k, d in enumerate(_DOF):
+        v.append(_out(f"wave_id.lambda.{d}", "1", f"wave model (4) lambda in use, {d}"))
+    for k, d in enumerate(_DOF):
+        v.append(_out(f"wave_id.sigma.{d}", _U_ETA[k], f"wave model (4) sigma in use (unit-intensity w_w), {d}"))
+    return v
+
+
+def _wave_id_values(wid, m) -> list[Any]:
+    c = (wid.runs, wid.updates, wid.refusals) if wid is not None else (0, 0, 0)
+    return list(c) + m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()
+
+
+def _make_wave_id(p: dict[str, Any], model):
+    if not p["wave_id.enabled"]:
+        return None
+    cfg = WID.LoopConfig(
+        interval=float(p["wave_id.interval"]), window=float(p["wave_id.window"]),
+        heading_threshold=float(p["wave_id.heading_threshold"]), q_filter=1.0,
+        id=WID.IdConfig(sea_state=_SEA_STATES[int(p["wave_id.sea_state"])], scale=float(p["wave_id.scale"]),
+                        min_peak_ratio=float(p["wave_id.min_peak_ratio"])))
+    r = model.Rdiag
+    return WID.WaveIdentifier(cfg, noise_var={"n": float(r[0]), "e": float(r[1]), "psi": float(r[2])})
+
+
+__all__ = ["MrEkfFmu"]

@@ -1,0 +1,845 @@
+"""Wave-model identification for the MR-EKF (paper Section 2.2; Fossen & Perez 2009).
+
+The filter's wave-frequency (WF) model, paper eq. (4) with the reading-notes fix
+(C_w picks the 2nd state of each block), is per degree of freedom (DOF)
+i in {n, e, psi}::
+
+    h_i(s) = K_w s / (s^2 + 2 lambda omega0 s + omega0^2),   K_w = 2 lambda omega0 sigma
+
+with omega0 (rad/s) the dominating (peak) wave frequency, lambda (-) the relative
+damping and sigma the wave intensity (m for n, e; rad for psi). The paper
+estimates these "using the technique described in Fossen and Perez [2009] when
+there are significant changes in heading and at regular intervals of 20
+minutes": the measured motion eta_m is recorded, detrended (the low-frequency,
+LF, motion removed) and the wave-response spectrum is fitted to its power
+spectral density (PSD). This module does exactly that, plus the estimate of the
+process-noise intensity Q_w "from the sample covariance of prediction errors"
+(paper Section 2.2, Fossen 2011).
+
+Conventions (the normalisation matters, and is tested):
+
+* PSD = **one-sided, per rad/s**: variance = integral_0^inf G(omega) d omega.
+  scipy.signal.welch returns the one-sided PSD per Hz, G_f(f); hence
+  G(omega) = G_f(omega / 2 pi) / (2 pi).
+* The fitted spectrum (Fossen 2011, Sec. 8.2.4, eq. (8.78) ff.)::
+
+      P(omega) = 4 (lambda omega0 sigma)^2 omega^2
+                 / ((omega0^2 - omega^2)^2 + 4 (lambda omega0 omega)^2)     (W1)
+
+  equals |h(j omega)|^2 and peaks at P(omega0) = sigma^2. Fossen compares it
+  with the one-sided wave spectrum S(omega) and sets sigma = sqrt(max S), so
+  **sigma here is the Fossen sigma: sigma^2 is the peak of the one-sided
+  rad/s PSD**. Note what this means for the noise that drives h(s): white
+  noise of intensity q (E[w(t) w(t')] = q delta(t - t')) gives the one-sided
+  rad/s PSD q |h|^2 / pi. Fossen's "unit white noise" is therefore a noise of
+  one-sided PSD 1 per rad/s, i.e. intensity **q = pi**, not 1. A filter that
+  drives (4) with unit-intensity noise (Q_w = 1) must use
+  sigma_unit = sigma * sqrt(pi) to reproduce the measured motion; see
+  :func:`sigma_for_intensity`. The variance of (W1) is
+  integral_0^inf P = pi lambda omega0 sigma^2 (closed form used in tests).
+* Table 1 of the paper gives omega0 bands at **full scale**. The tank model is
+  1:``scale`` (default 30, CyberShip III): Froude scaling gives
+  omega_model = omega_full * sqrt(scale) (READING-NOTES.md).
+
+Pipeline of :func:`identify_dof` (each step is documented where it is coded):
+
+1. uniform samples (sensor samples only, no zero-order-hold repeats);
+2. detrend: remove the mean and a straight line, then a zero-phase
+   Butterworth high-pass (``scipy.signal.sosfiltfilt``) with cut-off
+   ``hp_ratio`` x the lower band edge. Justification: under DP the LF motion
+   lives below the closed-loop bandwidth (periods of tens of seconds at model
+   scale), an order of magnitude below the wave band, while a moving average or
+   a low-order polynomial over a 219 s window leaves most of that LF motion in.
+   The high-pass gain |H|^4 (filtfilt squares |H|) is divided out of the PSD,
+   and the fit starts at ``fit_lo_ratio`` x the lower band edge;
+3. Welch PSD (Hann window, 50 % overlap, one-sided, converted to per rad/s);
+4. nonlinear least squares (scipy.optimize.least_squares, trust-region
+   reflective with bounds) of (W1) + a constant floor N0 (the white
+   measurement noise w_eta of (8), one-sided rad/s, so its variance is
+   N0 * pi * fs) including aliasing of the sampled continuous spectrum:
+   G_d(omega) = sum_k P(|omega + k omega_s|), k = -K..K. The residual is
+   linear (PSD - model) / max(PSD): this is Fossen's criterion (least squares
+   on S(omega)), so the "true" parameters of a JONSWAP sea are those of
+   Fossen's 2nd-order approximation. A log-space residual is available
+   (``weighting="log"``) but it weights the tails as much as the peak and
+   biases omega0 by ~10 % on a JONSWAP spectrum (measured; see docs);
+5. quality: R^2 of the fit over the fit band, normalised RMS residual, 95 %
+   confidence intervals from the Jacobian (cov = s^2 (J^T J)^-1, inflated by
+   the Hann window's equivalent noise bandwidth, 1.5 bins, because Welch bins
+   of overlapping Hann segments are correlated);
+6. refusal (``DofFit.ok = False`` with a ``reason``): too short or gappy
+   window, no clear peak above the noise floor (peak / floor below
+   ``min_peak_ratio``), fit not converged or at a bound, R^2 below ``min_r2``,
+   confidence too wide, spectral peak (highest Welch bin) outside the
+   Froude-scaled Table 1 band of the chosen sea state (with a relative
+   ``band_margin``). The band is checked on the *spectral peak*, not on the
+   fitted omega0: Table 1 bands are wave modal frequencies, and a response
+   whose spectrum is not 2nd-order shaped (e.g. the plant's yaw, driven by the
+   wave slope, i.e. omega^4 S(omega)) has a least-squares omega0 away from its
+   peak (measured: 1.3 x) although the spectral peak is at the wave peak.
+
+All quantities are model scale, SI: omega in rad/s, time in s, n and e in m,
+psi in rad.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, asdict
+from typing import Any, Sequence
+
+import numpy as np
+from scipy import linalg, optimize, signal
+
+from ..common.errors import ParameterError
+from ..common.geometry import wrap_angle
+
+DOFS = ("n", "e", "psi")
+DOF_UNIT = {"n": "m", "e": "m", "psi": "rad"}
+
+#: Paper Table 1, modal wave frequency omega0 bands (rad/s), FULL SCALE.
+TABLE1_BANDS_FULL: dict[str, tuple[float, float]] = {
+    "calm": (1.11, 1.8),
+    "moderate": (0.74, 1.11),
+    "high": (0.53, 0.74),
+}
+SEA_STATES = tuple(TABLE1_BANDS_FULL) + ("any",)
+FROUDE_SCALE_DEFAULT = 30.0  # CyberShip III is a 1:30 model (paper Section 5)
+
+#: Fossen's "unit white noise" (one-sided PSD 1 per rad/s) has intensity pi.
+FOSSEN_UNIT_NOISE_INTENSITY = math.pi
+
+_HANN_ENBW_BINS = 1.5  # equivalent noise bandwidth of the Hann window, in bins (Harris 1978)
+
+
+# ---------------------------------------------------------------------------
+# spectra
+# ---------------------------------------------------------------------------
+def wave_psd(omega, omega0: float, lam: float, sigma: float) -> np.ndarray:
+    """P(omega) of (W1) = |h(j omega)|^2 of paper (4) (Fossen 2011, Sec. 8.2.4).
+
+    omega (rad/s, array), omega0 (rad/s), lam (-), sigma (m or rad). Returns the
+    one-sided PSD per rad/s in m^2 s/rad (or rad^2 s/rad) under Fossen's
+    convention P(omega0) = sigma^2."""
+    w = np.asarray(omega, float)
+    w2 = w * w
+    num = 4.0 * (lam * omega0 * sigma) ** 2 * w2
+    den = (omega0 * omega0 - w2) ** 2 + 4.0 * (lam * omega0) ** 2 * w2
+    return num / den
+
+
+def wave_psd_sampled(omega, omega0, lam, sigma, fs: float, alias_terms: int = 3) -> np.ndarray:
+    """PSD of the continuous process (W1) sampled at fs (Hz), on [0, pi fs]:
+    G_d(omega) = sum_{k=-K..K} P(|omega + k omega_s|), omega_s = 2 pi fs
+    (Poisson summation; one-sided form, valid because P is even)."""
+    w = np.asarray(omega, float)
+    ws = 2.0 * math.pi * fs
+    out = np.zeros_like(w)
+    for k in range(-alias_terms, alias_terms + 1):
+        out += wave_psd(np.abs(w + k * ws), omega0, lam, sigma)
+    return out
+
+
+def wave_variance(omega0: float, lam: float, sigma: float) -> float:
+    """integral_0^inf P(omega) d omega = pi lambda omega0 sigma^2 (closed form of
+    (W1); the standard result integral |K s/(s^2+2 z w s+w^2)|^2 over the real
+    line = pi K^2 / (2 z w))."""
+    return math.pi * lam * omega0 * sigma * sigma
+
+
+def sigma_for_intensity(sigma: float, q: float) -> float:
+    """sigma to put in K_w = 2 lambda omega0 sigma of (4) when the filter drives
+    the model with white noise of intensity q (Q_w = q), so that the model's
+    PSD equals the fitted Fossen-convention PSD (W1): q sigma_q^2 / pi = sigma^2."""
+    if not q > 0:
+        raise ParameterError(f"noise intensity q = {q!r} must be > 0")
+    return sigma * math.sqrt(FOSSEN_UNIT_NOISE_INTENSITY / q)
+
+
+def sea_state_band(sea_state: str = "moderate", scale: float = FROUDE_SCALE_DEFAULT) -> tuple[float, float]:
+    """omega0 band (rad/s, model scale) of paper Table 1 for ``sea_state``,
+    Froude-scaled: omega_model = omega_full sqrt(scale). ``any`` is the union."""
+    if sea_state not in SEA_STATES:
+        raise ParameterError(f"sea_state = {sea_state!r}: allowed {SEA_STATES}")
+    if not (scale > 0 and math.isfinite(scale)):
+        raise ParameterError(f"scale = {scale!r}: must be a finite number > 0 (1 = full scale, 30 = CS3)")
+    if sea_state == "any":
+        lo = min(b[0] for b in TABLE1_BANDS_FULL.values())
+        hi = max(b[1] for b in TABLE1_BANDS_FULL.values())
+    else:
+        lo, hi = TABLE1_BANDS_FULL[sea_state]
+    k = math.sqrt(scale)
+    return lo * k, hi * k
+
+
+def welch_psd_rad(x, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
+    """Welch PSD (Hann, 50 % overlap, mean removed per segment) converted to the
+    one-sided PSD per rad/s: omega = 2 pi f, G(omega) = G_f(f) / (2 pi)."""
+    f, g = signal.welch(np.asarray(x, float), fs=fs, window="hann", nperseg=nperseg,
+                        noverlap=nperseg // 2, detrend="constant", return_onesided=True,
+                        scaling="density")
+    return 2.0 * math.pi * f, g / (2.0 * math.pi)
+
+
+def second_order_approximation(omega, S) -> tuple[float, float, float]:
+    """Fossen's 2nd-order approximation (Fossen 2011, Sec. 8.2.4) of a one-sided
+    rad/s wave spectrum S sampled on a fine grid omega: omega0 = argmax S,
+    sigma = sqrt(max S), lambda by least squares of P(omega; lambda) against S.
+    For JONSWAP with gamma = 3.3 this gives lambda ~ 0.1017 (Fossen 2011)."""
+    w, S = np.asarray(omega, float), np.asarray(S, float)
+    i = int(np.argmax(S))
+    w0, sig = float(w[i]), float(math.sqrt(S[i]))
+    r = optimize.minimize_scalar(lambda lam: float(np.sum((S - wave_psd(w, w0, lam, sig)) ** 2)),
+                                 bounds=(1e-3, 2.0), method="bounded", options={"xatol": 1e-6})
+    return w0, float(r.x), sig
+
+
+# ---------------------------------------------------------------------------
+# configuration and results
+# ---------------------------------------------------------------------------
+@dataclass
+class IdConfig:
+    """Settings of one identification. Defaults and their reasons:
+
+    sea_state      Table 1 row whose omega0 band a credible fit must lie in
+                   ("calm", "moderate", "high" or "any").
+    scale          Froude scale factor (-), 30 for CS3 (paper Section 5); 1 = full scale.
+    band_margin    relative tolerance on the band edges (-); 0.05 = the 5 % accuracy
+                   that the identification is required to reach (issue 10).
+    segment        Welch segment length (s); None = window / 9.5, i.e. 18 half-overlapping
+                   segments: 23 s, 0.27 rad/s resolution for the 219 s default window. Measured
+                   on the 2nd-order model's output (benchmarks/bench_wave_id.py): fewer, longer
+                   segments give a noisier lambda at 219 s (sd 24 % at 8 segments, 18 % at 18).
+    hp_ratio       high-pass cut-off / lower band edge (-); 1/3 keeps the LF motion of DP
+                   (model-scale periods > 10 s, omega < 0.6 rad/s) out, attenuated by more
+                   than 40 dB at the default 4th order for the moderate band.
+    hp_order       Butterworth order of that high-pass (-).
+    fit_lo_ratio   lowest fitted frequency / lower band edge (-), 0.5.
+    fit_hi         highest fitted frequency (rad/s); None = Nyquist pi fs.
+    min_peak_ratio refuse unless max PSD in the fit band / noise floor >= this (-); 10 (10 dB).
+                   The floor is the median PSD of the bins more than a factor 1.5 in frequency
+                   away from the highest bin. For pure white noise the largest of ~50 Welch bins
+                   of 18 averaged segments (36 degrees of freedom) exceeds the median by a factor
+                   of about 1 + 3 sqrt(2/36) = 1.7; a wave peak is orders of magnitude above it.
+    min_r2         refuse a fit with R^2 below this (-), 0.5.
+    max_rel_ci     refuse if the 95 % half-width of omega0 / omega0 exceeds this (-), 0.1.
+    weighting      "linear" (Fossen's criterion, default) or "log".
+    fit_floor      fit a constant measurement-noise floor (paper (8): w_eta is white).
+    window_correction  fit the Welch expectation of the model (model PSD convolved with the
+                   Hann spectral window) instead of the model itself: removes the
+                   resolution bias on a narrow (JONSWAP gamma = 3.3) peak.
+    max_rel_ci_lam refuse if the 95 % half-width of lambda / lambda exceeds this (-), 1.0:
+                   the interval then contains lambda = 0, i.e. lambda is undetermined. (The
+                   single-window spread of lambda is ~20 % at 1 sd, so a tighter bound would
+                   refuse fits that are merely noisy.)
+    alias_terms    number of spectral images each side in the sampled model (-), 3.
+    min_window     shortest usable window (s) and (see min_periods) ...
+    min_periods    ... at least this many periods of the lower band edge (-).
+    max_gap_frac   refuse if missing samples exceed this fraction of the window (-), 0.05.
+    """
+
+    sea_state: str = "moderate"
+    scale: float = FROUDE_SCALE_DEFAULT
+    band_margin: float = 0.05
+    segment: float | None = None
+    hp_ratio: float = 1.0 / 3.0
+    hp_order: int = 4
+    fit_lo_ratio: float = 0.5
+    fit_hi: float | None = None
+    min_peak_ratio: float = 10.0
+    min_r2: float = 0.5
+    max_rel_ci: float = 0.1
+    max_rel_ci_lam: float = 1.0
+    weighting: str = "linear"
+    fit_floor: bool = True
+    window_correction: bool = True
+    alias_terms: int = 3
+    min_window: float = 20.0
+    min_periods: float = 40.0
+    max_gap_frac: float = 0.05
+
+    def validate(self) -> "IdConfig":
+        sea_state_band(self.sea_state, self.scale)
+        checks = [
+            ("band_margin", 0.0 <= self.band_margin < 1.0, "[0, 1)"),
+            ("hp_ratio", 0.0 <= self.hp_ratio < 1.0, "[0, 1) (0 = no high-pass)"),
+            ("hp_order", 1 <= int(self.hp_order) <= 10, "[1, 10]"),
+            ("fit_lo_ratio", 0.0 < self.fit_lo_ratio < 1.0, "(0, 1)"),
+            ("min_peak_ratio", self.min_peak_ratio >= 1.0, "[1, inf)"),
+            ("min_r2", self.min_r2 < 1.0, "(-inf, 1)"),
+            ("max_rel_ci", self.max_rel_ci > 0.0, "(0, inf)"),
+            ("max_rel_ci_lam", self.max_rel_ci_lam > 0.0, "(0, inf)"),
+            ("weighting", self.weighting in ("linear", "log"), "'linear' or 'log'"),
+            ("alias_terms", 0 <= int(self.alias_terms) <= 20, "[0, 20]"),
+            ("min_window", self.min_window > 0.0, "(0, inf) s"),
+            ("min_periods", self.min_periods > 0.0, "(0, inf)"),
+            ("max_gap_frac", 0.0 <= self.max_gap_frac < 1.0, "[0, 1)"),
+        ]
+        if self.segment is not None:
+            checks.append(("segment", self.segment > 0.0, "(0, inf) s or None"))
+        if self.fit_hi is not None:
+            checks.append(("fit_hi", self.fit_hi > 0.0, "(0, inf) rad/s or None"))
+        for name, ok, rng in checks:
+            if not ok:
+                raise ParameterError(f"wave_id.{name} = {getattr(self, name)!r}: allowed range {rng}")
+        return self
+
+    @property
+    def band(self) -> tuple[float, float]:
+        return sea_state_band(self.sea_state, self.scale)
+
+
+@dataclass
+class DofFit:
+    """Result for one DOF. Units: omega0 rad/s, lam -, sigma m (n, e) or rad (psi),
+    floor m^2 s/rad (or rad^2 s/rad), noise_var m^2 (rad^2). ci95 holds the 95 %
+    half-widths of omega0, lam, sigma. ok=False: refused, see reason; the
+    parameters are then the (non-credible) fit, if one was made, else NaN."""
+
+    dof: str
+    ok: bool
+    reason: str
+    omega0: float = math.nan
+    lam: float = math.nan
+    sigma: float = math.nan
+    floor: float = 0.0
+    noise_var: float = math.nan
+    ci95: dict[str, float] = field(default_factory=dict)
+    r2: float = math.nan
+    nrmse: float = math.nan
+    peak_ratio: float = math.nan
+    peak_omega: float = math.nan
+    fs: float = math.nan
+    duration: float = math.nan
+    band: tuple[float, float] = (math.nan, math.nan)
+    omega: np.ndarray | None = field(default=None, repr=False)
+    psd: np.ndarray | None = field(default=None, repr=False)
+    fit_mask: np.ndarray | None = field(default=None, repr=False)
+
+    def model_psd(self, omega) -> np.ndarray:
+        """Fitted (sampled, aliased) PSD incl. floor on ``omega`` (rad/s)."""
+        return wave_psd_sampled(omega, self.omega0, self.lam, self.sigma, self.fs) + self.floor
+
+    def summary(self) -> dict[str, Any]:
+        d = asdict(self)
+        for k in ("omega", "psd", "fit_mask"):
+            d.pop(k)
+        d["band"] = list(self.band)
+        return d
+
+
+# ---------------------------------------------------------------------------
+# identification
+# ---------------------------------------------------------------------------
+def detrend_lf(x: np.ndarray, fs: float, omega_c: float, order: int = 4) -> np.ndarray:
+    """Remove the LF motion: mean and straight line (scipy.signal.detrend), then
+    a zero-phase Butterworth high-pass at omega_c (rad/s) applied forwards and
+    backwards (sosfiltfilt: power gain |H(omega)|^4, no phase shift)."""
+    y = signal.detrend(np.asarray(x, float), type="linear")
+    if omega_c > 0.0:
+        wn = omega_c / (math.pi * fs)  # normalised to Nyquist
+        if not 0.0 < wn < 1.0:
+            raise ParameterError(f"high-pass cut-off {omega_c:g} rad/s must be below Nyquist {math.pi * fs:g} rad/s")
+        sos = signal.butter(order, wn, btype="highpass", output="sos")
+        y = signal.sosfiltfilt(sos, y)
+    return y
+
+
+def _hp_power_gain(omega, omega_c, order):
+    """|H(j omega)|^4 of the Butterworth high-pass applied by sosfiltfilt."""
+    if omega_c <= 0:
+        return np.ones_like(omega)
+    r = (np.asarray(omega) / omega_c) ** (2 * order)
+    return (r / (1.0 + r)) ** 2
+
+
+class _WelchSmoother:
+    """Expected value of the Welch estimate: E[G_hat(omega_k)] = integral G(nu) K(omega_k - nu) d nu,
+    K = |W(delta)|^2 normalised to unit area, W the DTFT of the Hann segment window
+    (Percival & Walden 1993, sec. 6.3). Fitting the *smoothed* model removes the
+    resolution bias (a peak narrower than a few bins is flattened by the window).
+    Fine grid: ``over`` points per Welch bin; kernel truncated at +-``half`` bins
+    (Hann side lobes are below -60 dB there)."""
+
+    def __init__(self, omega_bins, fs: float, nper: int, over: int = 8, half: int = 6):
+        dw = 2.0 * math.pi * fs / nper  # Welch bin spacing (rad/s)
+        self.dnu = dw / over
+        m = np.arange(-half * over, half * over + 1)
+        delta = m * self.dnu
+        win = signal.get_window("hann", nper)
+        n = np.arange(nper)
+        Wd = np.exp(-1j * np.outer(delta, n) / fs) @ win
+        K = np.abs(Wd) ** 2
+        self.K = K / (K.sum() * self.dnu)
+        self.pad = half * over
+        w0, w1 = float(omega_bins[0]), float(omega_bins[-1])
+        nfine = int(round((w1 - w0) / self.dnu)) + 1
+        self.nu = w0 + (np.arange(-self.pad, nfine + self.pad)) * self.dnu
+        self.nu_abs = np.abs(self.nu)  # one-sided: leakage from negative frequencies folds back
+        self.idx = self.pad + np.round((np.asarray(omega_bins) - w0) / self.dnu).astype(int)
+
+    def __call__(self, G_fine) -> np.ndarray:
+        sm = np.convolve(G_fine, self.K, mode="same") * self.dnu
+        return sm[self.idx]
+
+
+def _refuse(fit: DofFit, reason: str) -> DofFit:
+    fit.ok = False
+    fit.reason = reason
+    return fit
+
+
+def identify_dof(x, fs: float, cfg: IdConfig | None = None, dof: str = "n",
+                 noise_var: float | None = None) -> DofFit:
+    """Identify (omega0, lambda, sigma) of (W1) from uniformly sampled motion x
+    (m or rad; sensor samples only) at fs (Hz). See the module docstring.
+
+    noise_var: variance of the white measurement noise w_eta (m^2 or rad^2) if known
+    (the filter's R); the floor is then fixed at noise_var / (pi fs) instead of
+    fitted. Recommended: a fitted floor trades off against lambda when the noise is
+    comparable with the wave peak (measured: plant default 0.01 m fixes, sway)."""
+    cfg = (cfg or IdConfig()).validate()
+    x = np.asarray(x, float)
+    lo, hi = cfg.band
+    fit = DofFit(dof=dof, ok=False, reason="", fs=float(fs), band=(lo, hi))
+    if not (fs > 0 and math.isfinite(fs)):
+        return _refuse(fit, f"sampling rate fs = {fs!r} Hz must be finite and > 0")
+    if not np.all(np.isfinite(x)):
+        return _refuse(fit, "the window contains non-finite samples")
+    T = len(x) / fs
+    fit.duration = T
+    need = max(cfg.min_window, cfg.min_periods * 2.0 * math.pi / lo)
+    if T < need:
+        return _refuse(fit, f"window of {T:.1f} s is too short: need >= {need:.1f} s "
+                            f"({cfg.min_periods:g} periods of the lower band edge {lo:.3g} rad/s)")
+    w_nyq = math.pi * fs
+    if hi * (1.0 + cfg.band_margin) >= w_nyq:
+        return _refuse(fit, f"sampling rate {fs:g} Hz (Nyquist {w_nyq:.3g} rad/s) cannot resolve the "
+                            f"{cfg.sea_state} band up to {hi:.3g} rad/s")
+    omega_c = cfg.hp_ratio * lo
+    y = detrend_lf(x, fs, omega_c, int(cfg.hp_order))
+    seg = cfg.segment if cfg.segment is not None else T / 9.5
+    nper = int(min(len(y), max(16, round(seg * fs))))
+    omega, G = welch_psd_rad(y, fs, nper)
+    gain = _hp_power_gain(omega, omega_c, int(cfg.hp_order))
+    w_lo = cfg.fit_lo_ratio * lo
+    w_hi = min(cfg.fit_hi if cfg.fit_hi is not None else w_nyq, w_nyq)
+    mask = (omega >= w_lo) & (omega <= w_hi) & (gain > 0.5)
+    G = np.where(gain > 0.5, G / np.maximum(gain, 0.5), G)  # compensate |H|^4 inside the fit band only
+    fit.omega, fit.psd, fit.fit_mask = omega, G, mask
+    if mask.sum() < 8:
+        return _refuse(fit, f"only {int(mask.sum())} PSD bins in the fit band [{w_lo:.3g}, {w_hi:.3g}] rad/s")
+    wf, Gf = omega[mask], G[mask]
+    # noise floor: median PSD of the fit-band bins more than a factor 1.5 away from the
+    # highest bin (only noise and spectral tails there); the 25 % quantile of the band
+    # if fewer than 8 such bins. For white noise this is the median of all bins.
+    k_pk = int(np.argmax(Gf))
+    peak = float(Gf[k_pk])
+    far = (wf < wf[k_pk] / 1.5) | (wf > 1.5 * wf[k_pk])
+    floor_est = float(np.median(Gf[far])) if far.sum() >= 8 else float(np.quantile(Gf, 0.25))
+    if not peak > 0.0:
+        return _refuse(fit, "no signal: the detrended motion has zero power in the fit band")
+    fit.peak_ratio = peak / floor_est if floor_est > 0 else math.inf
+    fit.peak_omega = float(wf[k_pk])
+    if not fit.peak_ratio >= cfg.min_peak_ratio:
+        return _refuse(fit, f"no clear peak: max PSD / median (noise floor) = {fit.peak_ratio:.2f} "
+                            f"< min_peak_ratio {cfg.min_peak_ratio:g} in [{w_lo:.3g}, {w_hi:.3g}] rad/s")
+
+    # initial guess from the peak: omega0 = peak frequency, sigma^2 = peak height,
+    # lambda from the half-power width (P falls to sigma^2/2 at omega0 (1 +- lambda)
+    # to first order), floor from the top of the band
+    w0_g = float(wf[k_pk])
+    half = Gf >= 0.5 * peak
+    idx = np.flatnonzero(half)
+    width = float(wf[idx[-1]] - wf[idx[0]]) if idx.size > 1 else 2 * (wf[1] - wf[0])
+    lam_g = float(np.clip(width / (2.0 * w0_g), 0.02, 0.8))
+    top = Gf[wf >= 0.8 * w_hi]
+    floor_g = float(np.median(top)) * 0.5 if top.size else 0.0
+    sig_g = math.sqrt(max(peak - floor_g, peak * 0.1))
+    scale_psd = peak
+
+    smooth = _WelchSmoother(wf, fs, nper) if cfg.window_correction else None
+
+    def model(p):
+        w0, lam, lsig = p[0], p[1], p[2]
+        if smooth is not None:
+            m = smooth(wave_psd_sampled(smooth.nu_abs, w0, lam, math.exp(lsig), fs, int(cfg.alias_terms)))
+        else:
+            m = wave_psd_sampled(wf, w0, lam, math.exp(lsig), fs, int(cfg.alias_terms))
+        if fit_floor:
+            m = m + p[3] * scale_psd
+        elif fixed_floor is not None:
+            m = m + fixed_floor
+        return m
+
+    if cfg.weighting == "linear":
+        def resid(p):
+            return (model(p) - Gf) / scale_psd
+    else:
+        eps = 1e-6 * scale_psd
+
+        def resid(p):
+            return np.log(model(p) + eps) - np.log(Gf + eps)
+
+    p0 = [w0_g, lam_g, math.log(sig_g)]
+    lb = [max(w_lo, 1e-6), 1e-3, math.log(sig_g) - 10.0]
+    ub = [w_hi, 1.0, math.log(sig_g) + 10.0]
+    fixed_floor = None
+    if noise_var is not None:
+        if not (math.isfinite(noise_var) and noise_var >= 0):
+            return _refuse(fit, f"noise_var = {noise_var!r} must be finite and >= 0")
+        fixed_floor = noise_var / w_nyq
+    fit_floor = cfg.fit_floor and fixed_floor is None
+    if fit_floor:
+        p0.append(min(max(floor_g / scale_psd, 0.0), 0.5))
+        lb.append(0.0)
+        ub.append(1.0)
+    p0 = np.clip(p0, np.array(lb) + 1e-12, np.array(ub) - 1e-12)
+    try:
+        res = optimize.least_squares(resid, p0, bounds=(lb, ub), method="trf", x_scale="jac",
+                                     max_nfev=400)
+    except Exception as e:  # numerical failure: refuse, never raise into the filter
+        return _refuse(fit, f"least squares failed: {type(e).__name__}: {e}")
+    p = res.x
+    fit.omega0, fit.lam, fit.sigma = float(p[0]), float(p[1]), float(math.exp(p[2]))
+    fit.floor = float(p[3] * scale_psd) if fit_floor else (fixed_floor or 0.0)
+    fit.noise_var = fit.floor * w_nyq  # white noise: variance = floor x (0 .. pi fs)
+    mdl = model(p)
+    ss_res = float(np.sum((Gf - mdl) ** 2))
+    ss_tot = float(np.sum((Gf - Gf.mean()) ** 2))
+    fit.r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else math.nan
+    fit.nrmse = math.sqrt(ss_res / len(Gf)) / peak
+
+    # 95 % confidence from the Jacobian, sandwich form for heteroscedastic, correlated
+    # Welch bins: cov = (J^T J)^-1 J^T Sigma J (J^T J)^-1 with Sigma = diag(var of each
+    # residual). A Welch bin of K averaged Hann segments (50 % overlap) has variance
+    # ~ M^2 (1 + 2 rho^2) / K, rho = 0.167 (Welch 1967); neighbouring bins are correlated,
+    # counted by inflating with the Hann equivalent noise bandwidth (1.5 bins).
+    # Parameters: omega0, lambda, log sigma (, floor).
+    J = res.jac
+    n_seg = max(1, (len(y) - nper) // (nper // 2) + 1)
+    var_bin = mdl ** 2 * (1.0 + 2.0 * 0.167 ** 2) / n_seg * _HANN_ENBW_BINS
+    if cfg.weighting == "linear":
+        var_r = var_bin / scale_psd ** 2
+    else:
+        var_r = var_bin / (mdl + eps) ** 2
+    try:
+        JtJi = np.linalg.pinv(J.T @ J)
+        cov = JtJi @ (J.T * var_r) @ J @ JtJi
+        sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        fit.ci95 = {"omega0": 1.96 * float(sd[0]), "lam": 1.96 * float(sd[1]),
+                    "sigma": fit.sigma * (math.exp(1.96 * float(sd[2])) - 1.0)}
+    except np.linalg.LinAlgError:
+        fit.ci95 = {"omega0": math.inf, "lam": math.inf, "sigma": math.inf}
+
+    # credibility
+    if not res.success:
+        return _refuse(fit, f"least squares did not converge: {res.message}")
+    if fit.lam >= 0.999:
+        return _refuse(fit, f"lambda at its upper bound 1 (over-damped: no oscillatory peak)")
+    if not fit.r2 >= cfg.min_r2:
+        return _refuse(fit, f"poor fit: R^2 = {fit.r2:.3f} < min_r2 {cfg.min_r2:g}")
+    if not fit.ci95["omega0"] <= cfg.max_rel_ci * fit.omega0:
+        return _refuse(fit, f"omega0 not determined: 95 % half-width {fit.ci95['omega0']:.3g} rad/s > "
+                            f"{cfg.max_rel_ci:g} x omega0 = {cfg.max_rel_ci * fit.omega0:.3g} rad/s")
+    if not fit.ci95["lam"] <= cfg.max_rel_ci_lam * fit.lam:
+        return _refuse(fit, f"lambda not determined: 95 % half-width {fit.ci95['lam']:.3g} > "
+                            f"{cfg.max_rel_ci_lam:g} x lambda = {cfg.max_rel_ci_lam * fit.lam:.3g}")
+    m = cfg.band_margin
+    if not (lo * (1 - m) <= fit.peak_omega <= hi * (1 + m)):
+        return _refuse(fit, f"spectral peak at {fit.peak_omega:.3f} rad/s (fitted omega0 {fit.omega0:.3f} rad/s) "
+                            f"lies outside the {cfg.sea_state} band [{lo:.3f}, {hi:.3f}] rad/s (paper Table 1, "
+                            f"Froude-scaled 1:{cfg.scale:g}, margin {100 * m:g} %)")
+    fit.ok = True
+    fit.reason = "ok"
+    return fit
+
+
+def uniform_samples(t, x, max_gap_frac: float = 0.05) -> tuple[np.ndarray, float, str]:
+    """Turn sensor samples (t strictly increasing, s) into a uniform series at the
+    median sampling interval, interpolating over dropouts linearly. Returns
+    (x_uniform, fs Hz, reason); reason is "" when usable, else why not."""
+    t = np.asarray(t, float)
+    x = np.asarray(x, float)
+    if t.size < 16:
+        return x, math.nan, f"only {t.size} samples"
+    dt = np.diff(t)
+    if np.any(dt <= 0) or not np.all(np.isfinite(t)):
+        return x, math.nan, "sample times are not strictly increasing"
+    h = float(np.median(dt))
+    n = int(round((t[-1] - t[0]) / h)) + 1
+    missing = max(n - t.size, 0) / n
+    if missing > max_gap_frac:
+        return x, 1.0 / h, f"{100 * missing:.1f} % of the samples are missing (> {100 * max_gap_frac:g} %)"
+    if abs(n - t.size) == 0 and np.allclose(dt, h, rtol=1e-3, atol=1e-9):
+        return x, 1.0 / h, ""
+    tu = t[0] + h * np.arange(n)
+    return np.interp(tu, t, x), 1.0 / h, ""
+
+
+def identify(series: dict[str, tuple[Sequence[float], Sequence[float]]], cfg: IdConfig | None = None,
+             noise_var: dict[str, float] | None = None) -> dict[str, DofFit]:
+    """Identify every DOF in ``series``: dof -> (t (s), samples). psi is unwrapped
+    first (heading jumps of 2 pi are not motion). noise_var: dof -> known
+    measurement-noise variance (see :func:`identify_dof`)."""
+    cfg = (cfg or IdConfig()).validate()
+    out: dict[str, DofFit] = {}
+    for dof, (t, x) in series.items():
+        x = np.asarray(x, float)
+        if dof == "psi":
+            x = np.unwrap(x)
+        xu, fs, why = uniform_samples(t, x, cfg.max_gap_frac)
+        if why:
+            out[dof] = DofFit(dof=dof, ok=False, reason=why, band=cfg.band)
+            continue
+        out[dof] = identify_dof(xu, fs, cfg, dof, (noise_var or {}).get(dof))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Q_w from the sample covariance of prediction errors (paper Section 2.2)
+# ---------------------------------------------------------------------------
+def _discrete_wave_model(omega0, lam, sigma, h):
+    """Exact ZOH discretisation of one block of (4): x = [xi1, xi2], eta_WF = xi2.
+    Returns Ad and Qd1, the discrete process covariance for unit intensity
+    (Van Loan 1978)."""
+    A = np.array([[0.0, 1.0], [-omega0 ** 2, -2.0 * lam * omega0]])
+    E = np.array([[0.0], [2.0 * lam * omega0 * sigma]])
+    Z = np.zeros((4, 4))
+    Z[:2, :2] = -A
+    Z[:2, 2:] = E @ E.T
+    Z[2:, 2:] = A.T
+    F = linalg.expm(Z * h)
+    Ad = F[2:, 2:].T
+    Qd = Ad @ F[:2, 2:]
+    return Ad, 0.5 * (Qd + Qd.T)
+
+
+def prediction_errors(y, fs, omega0, lam, sigma, q, r):
+    """One-step prediction errors e_k = y_k - C x_hat_{k|k-1} of the steady-state
+    Kalman predictor of the identified wave model (4) with white-noise intensity
+    q and measurement-noise variance r (m^2 or rad^2), and their predicted
+    variance S = C P C^T + r (P from the discrete Riccati equation)."""
+    Ad, Qd1 = _discrete_wave_model(omega0, lam, sigma, 1.0 / fs)
+    C = np.array([[0.0, 1.0]])
+    Qd = q * Qd1 + 1e-300 * np.eye(2)
+    P = linalg.solve_discrete_are(Ad.T, C.T, Qd, np.array([[r]]))
+    S = float((C @ P @ C.T)[0, 0]) + r
+    K = (Ad @ P @ C.T / S).ravel()
+    x = np.zeros(2)
+    e = np.empty(len(y))
+    for k, yk in enumerate(y):
+        ek = yk - x[1]
+        e[k] = ek
+        x = Ad @ x + K * ek
+    return e, S
+
+
+def estimate_qw(y, fs: float, omega0: float, lam: float, sigma: float, r: float,
+                skip: float = 10.0) -> tuple[float, float]:
+    """Q_w (intensity of w_w in (4), for K_w = 2 lambda omega0 sigma) from the
+    sample covariance of the prediction errors (paper Section 2.2, Fossen 2011;
+    covariance matching, Mehra 1972): find q such that the sample variance of the
+    innovations of the predictor built with q equals its predicted variance S(q).
+    y: detrended WF motion (m or rad) at fs (Hz); r: measurement-noise variance
+    (e.g. DofFit.noise_var). The first ``skip`` seconds (predictor transient) are
+    left out. Returns (q, innovation standard deviation). With sigma from the
+    PSD fit (Fossen convention) the answer should be q ~ pi (module docstring)."""
+    y = np.asarray(y, float)
+    n0 = int(skip * fs)
+    if len(y) <= n0 + 50:
+        raise ParameterError(f"estimate_qw: need more than {skip:g} s + 50 samples of data")
+    r = max(float(r), 1e-12 * float(np.var(y)) + 1e-300)
+
+    def g(lq):
+        e, S = prediction_errors(y, fs, omega0, lam, sigma, math.exp(lq), r)
+        return math.log(float(np.mean(e[n0:] ** 2))) - math.log(S)
+
+    a, b = math.log(1e-4), math.log(1e4)
+    ga, gb = g(a), g(b)
+    k = 0
+    while ga * gb > 0 and k < 6:
+        a, b = a - 4.0, b + 4.0
+        ga, gb = g(a), g(b)
+        k += 1
+    if ga * gb > 0:
+        raise ParameterError("estimate_qw: no intensity matches the prediction-error covariance")
+    lq = optimize.brentq(g, a, b, xtol=1e-6)
+    e, _ = prediction_errors(y, fs, omega0, lam, sigma, math.exp(lq), r)
+    return math.exp(lq), float(np.std(e[n0:]))
+
+
+def qw_from_fit(x, fit: DofFit, hp_ratio: float = 1.0 / 6.0, order: int = 4, skip: float = 10.0) -> tuple[float, float]:
+    """Q_w of one DOF for an accepted :class:`DofFit`, from the raw uniform samples x
+    the fit was made from: detrend with a high-pass at ``hp_ratio`` x omega0 (lower
+    than for the PSD: a one-step prediction error depends on the whole spectrum,
+    log-averaged (Kolmogorov-Szego), so the notch of the high-pass biases it; at
+    omega0/6 the bias is about -4 %, measured on the model's own output), then
+    :func:`estimate_qw` with r = the fitted noise floor. Returns (q, innovation sd)."""
+    if not fit.ok:
+        raise ParameterError(f"qw_from_fit: the {fit.dof} fit was refused ({fit.reason})")
+    y = detrend_lf(x, fit.fs, hp_ratio * fit.omega0, order)
+    return estimate_qw(y, fit.fs, fit.omega0, fit.lam, fit.sigma, fit.noise_var, skip)
+
+
+# ---------------------------------------------------------------------------
+# in the loop: re-identification on the paper's triggers (Section 2.2)
+# ---------------------------------------------------------------------------
+#: s, model scale: 20 minutes full scale (paper Sec. 2.2), Froude-scaled 1200 / sqrt(30).
+INTERVAL_DEFAULT = 1200.0 / math.sqrt(FROUDE_SCALE_DEFAULT)
+#: rad: a heading change larger than this re-identifies (the WF response depends on the
+#: wave direction relative to the bow; 10 deg changes sin/cos of the encounter angle by
+#: at most 0.17). Assumption, configurable.
+HEADING_THRESHOLD_DEFAULT = math.radians(10.0)
+
+
+@dataclass
+class LoopConfig:
+    """In-the-loop settings. interval (s): time between identifications; window (s):
+    length of the recorded eta_m window (default = interval); heading_threshold (rad);
+    q_filter: intensity of w_w in the filter (the MR-EKF uses unit intensity, Q_w = I),
+    used to convert the fitted Fossen sigma with :func:`sigma_for_intensity`;
+    id: the :class:`IdConfig` of each identification."""
+
+    interval: float = INTERVAL_DEFAULT
+    window: float = INTERVAL_DEFAULT
+    heading_threshold: float = HEADING_THRESHOLD_DEFAULT
+    q_filter: float = 1.0
+    id: IdConfig = field(default_factory=IdConfig)
+
+    def validate(self) -> "LoopConfig":
+        for name, v, lo in (("interval", self.interval, 1.0), ("window", self.window, 1.0)):
+            if not (math.isfinite(v) and v >= lo):
+                raise ParameterError(f"wave_id.{name} = {v!r} s: allowed range [{lo:g}, inf) s")
+        if not (math.isfinite(self.heading_threshold) and 0.0 < self.heading_threshold <= math.pi):
+            raise ParameterError(f"wave_id.heading_threshold = {self.heading_threshold!r} rad: allowed range (0, pi] rad")
+        if not self.q_filter > 0:
+            raise ParameterError(f"wave_id.q_filter = {self.q_filter!r}: must be > 0")
+        self.id.validate()
+        return self
+
+
+class WaveIdentifier:
+    """Records eta_m (sensor samples only) and re-identifies the wave model (4).
+
+    Triggers (paper Sec. 2.2):
+
+    * **interval**: every ``interval`` s (20 min full scale = 219 s at 1:30), once a full
+      ``window`` of data is recorded;
+    * **heading change**: when the measured heading leaves +-``heading_threshold`` of the
+      heading at which the current window started, the window is restarted (data from
+      before the turn describe another encounter angle) and an identification is due
+      as soon as the new window is full, whatever the interval.
+
+    :meth:`step` returns the list of applied DOF fits (or None). Accepted DOFs update
+    the filter through ``ekf.set_wave_model`` (state and covariance kept: no jump in
+    the estimates); refused DOFs keep their parameters. Deep-copyable (FMU state)."""
+
+    def __init__(self, cfg: LoopConfig | None = None, noise_var: dict[str, float] | None = None):
+        self.cfg = (cfg or LoopConfig()).validate()
+        self.noise_var = dict(noise_var or {})
+        self.tp: list[float] = []  # s, position sample times
+        self.n: list[float] = []  # m
+        self.e: list[float] = []  # m
+        self.th: list[float] = []  # s, heading sample times
+        self.psi: list[float] = []  # rad, unwrapped on the fly
+        self.psi_ref: float | None = None  # rad, heading at the start of the window
+        self.last_id: float | None = None  # s, time of the last identification (or of the start)
+        self.heading_pending = False
+        self.runs = 0  # identifications run
+        self.updates = 0  # DOF parameter sets applied
+        self.refusals = 0  # DOF fits refused
+        self.heading_triggers = 0
+        self.last: dict[str, DofFit] = {}
+        self.log: list[str] = []  # human-readable events, drained by the FMU adapter
+
+    def _clear(self) -> None:
+        self.tp.clear(); self.n.clear(); self.e.clear(); self.th.clear(); self.psi.clear()
+
+    def observe(self, t: float, eta_m, pos_new: bool, head_new: bool) -> None:
+        """Record a new sample (t in s; eta_m = [n m, e m, psi rad])."""
+        if self.last_id is None:
+            self.last_id = t
+        if head_new:
+            psi = float(eta_m[2])
+            if self.psi:
+                psi = self.psi[-1] + wrap_angle(psi - self.psi[-1])
+            if self.psi_ref is None:
+                self.psi_ref = psi
+            if abs(psi - self.psi_ref) > self.cfg.heading_threshold:
+                self._clear()
+                self.psi_ref = psi
+                self.heading_pending = True
+                self.heading_triggers += 1
+                self.log.append(f"t={t:.2f} s: heading changed by more than "
+                                f"{math.degrees(self.cfg.heading_threshold):.1f} deg: window restarted, "
+                                f"re-identification due when it is full")
+            self.th.append(t)
+            self.psi.append(psi)
+        if pos_new:
+            self.tp.append(t)
+            self.n.append(float(eta_m[0]))
+            self.e.append(float(eta_m[1]))
+        # keep the last `window` seconds
+        t0 = t - self.cfg.window
+        for ts, cols in ((self.tp, (self.n, self.e)), (self.th, (self.psi,))):
+            k = 0
+            while k < len(ts) and ts[k] < t0 - 1e-9:
+                k += 1
+            if k:
+                del ts[:k]
+                for c in cols:
+                    del c[:k]
+
+    def due(self, t: float) -> bool:
+        if self.last_id is None:
+            return False
+        # full: the recorded span reaches the window to within 1.5 sample intervals
+        full = any(len(ts) > 1 and (ts[-1] - ts[0]) * (1.0 + 1.5 / (len(ts) - 1)) >= self.cfg.window
+                   for ts in (self.tp, self.th))
+        return full and (self.heading_pending or t - self.last_id >= self.cfg.interval - 1e-9)
+
+    def identify_now(self) -> dict[str, DofFit]:
+        series = {}
+        if len(self.tp) > 16:
+            series["n"] = (np.array(self.tp), np.array(self.n))
+            series["e"] = (np.array(self.tp), np.array(self.e))
+        if len(self.th) > 16:
+            series["psi"] = (np.array(self.th), np.array(self.psi))
+        return identify(series, self.cfg.id, self.noise_var)
+
+    def step(self, t: float, eta_m, pos_new: bool, head_new: bool, ekf=None) -> dict[str, DofFit] | None:
+        """Record, and identify and apply to ``ekf`` (an MrEkf) when due."""
+        self.observe(t, eta_m, pos_new, head_new)
+        if not self.due(t):
+            return None
+        fits = self.identify_now()
+        self.runs += 1
+        self.last_id = t
+        self.heading_pending = False
+        self.last = fits
+        if ekf is not None:
+            self.apply(ekf, fits, t)
+        return fits
+
+    def apply(self, ekf, fits: dict[str, DofFit], t: float = math.nan) -> None:
+        """Write the accepted DOFs into the filter: omega0, lambda as fitted, sigma
+        converted to the filter's noise intensity (sigma_for_intensity)."""
+        w0, lm, sg = (np.array(a, float) for a in (ekf.omega0, ekf.lam, ekf.sigma))
+        changed = False
+        for i, d in enumerate(DOFS):
+            f = fits.get(d)
+            if f is None:
+                continue
+            if f.ok:
+                w0[i], lm[i] = f.omega0, f.lam
+                sg[i] = sigma_for_intensity(f.sigma, self.cfg.q_filter)
+                self.updates += 1
+                changed = True
+                self.log.append(f"t={t:.2f} s: wave model {d} identified: omega0 = {f.omega0:.4g} rad/s "
+                                f"(+-{f.ci95['omega0']:.2g}), lambda = {f.lam:.3g} (+-{f.ci95['lam']:.2g}), "
+                                f"sigma = {f.sigma:.3g} (Fossen) -> {sg[i]:.3g} (filter), R^2 = {f.r2:.3f}")
+            else:
+                self.refusals += 1
+                self.log.append(f"t={t:.2f} s: wave model {d} kept: identification refused: {f.reason}")
+        if changed:
+            ekf.set_wave_model(w0, lm, sg)

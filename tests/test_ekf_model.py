@@ -1,0 +1,314 @@
+"""MR-EKF model code (fmus/mr_ekf/ekf.py), in-process: Jacobian (10), discretisation (11),
+multirate bookkeeping, parameters, wave-model change, state copy, failures."""
+from __future__ import annotations
+
+import copy
+import math
+import pickle
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+
+from fmus.common.errors import InputError, ParameterError
+from fmus.common.vessel import VesselParams
+from fmus.mr_ekf.ekf import EkfParams, MrEkf, expm_ps
+
+ALPHA = np.array([0.3, -0.4, 1.2])
+finite = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+def _state(f: MrEkf, vals, psi):
+    x = np.zeros(f.n)
+    x[:] = np.asarray(vals) * np.r_[np.full(6, 0.01), [1, 1, 0], [2, 2, 0.5], np.full(f.nt, 0.5), [0.2, 0.2, 0.05]]
+    x[8] = psi
+    return x
+
+
+@settings(max_examples=40, deadline=None)
+@given(vals=st.lists(finite, min_size=18, max_size=18), psi=st.floats(-math.pi, math.pi),
+       u=st.lists(st.floats(-10, 10), min_size=3, max_size=3), fail=st.lists(st.booleans(), min_size=3, max_size=3))
+def test_jacobian_matches_central_finite_differences(vals, psi, u, fail):
+    f = MrEkf()
+    x = _state(f, vals, psi)
+    A = f.jacobian(x, u, ALPHA, fail)
+    h = 1e-6
+    A_fd = np.empty_like(A)
+    for j in range(f.n):
+        dx = np.zeros(f.n)
+        dx[j] = h
+        A_fd[:, j] = (f.f_continuous(x + dx, u, ALPHA, fail) - f.f_continuous(x - dx, u, ALPHA, fail)) / (2 * h)
+    np.testing.assert_allclose(A, A_fd, rtol=1e-6, atol=1e-8)
+
+
+def test_drift_matches_hand_computed_physics():
+    """Independent expectation for f of (9): earth-fixed b = 1 N north at psi = 90 deg acts
+    as -1 N sway in {b} (tau_env = +R^T b); R(psi) nu maps surge to east."""
+    f = MrEkf()
+    x = np.zeros(f.n)
+    x[8] = math.pi / 2
+    x[9] = 1.0  # b_n
+    x[f.i_nu] = 0.5  # u = 0.5 m/s
+    fx = f.f_continuous(x, np.zeros(3), ALPHA)
+    np.testing.assert_allclose(fx[6:9], [0.0, 0.5, 0.0], atol=1e-15)
+    M, D = VesselParams().M, VesselParams().D
+    np.testing.assert_allclose(fx[f.i_nu:], np.linalg.solve(M, np.array([0.0, -1.0, 0.0]) - D @ [0.5, 0, 0]))
+    # a failed thruster's command and disturbance have no effect
+    x2 = x.copy()
+    x2[12] = 3.0
+    np.testing.assert_array_equal(f.f_continuous(x2, [7.0, 0, 0], ALPHA, [True, False, False]), fx)
+
+
+@settings(max_examples=30, deadline=None)
+@given(scale=st.floats(1e-3, 20.0), seed=st.integers(0, 2 ** 31))
+def test_expm_ps_matches_scipy(scale, seed):
+    Z = np.random.default_rng(seed).standard_normal((14, 14)) * scale / 14
+    ref = sla.expm(Z)
+    np.testing.assert_allclose(expm_ps(Z), ref, rtol=1e-11, atol=1e-13 * np.abs(ref).max())
+
+
+def _full_van_loan(f: MrEkf, x, u, dt):
+    """Reference: Van Loan (1978) on the full 18-state linearisation with scipy's expm."""
+    A = f.jacobian(x, u, ALPHA)
+    G = f.process_noise()
+    n = f.n
+    F = sla.expm(np.block([[-A, G], [np.zeros((n, n)), A.T]]) * dt)
+    Phi = F[n:, n:].T
+    return Phi, Phi @ F[:n, n:]
+
+
+def test_fast_prediction_equals_full_van_loan_and_zoh():
+    f = MrEkf()
+    rng = np.random.default_rng(2)
+    x = _state(f, rng.uniform(-1, 1, f.n), 2.5)
+    P = f.P.copy()
+    u = np.array([3.0, -2.0, 1.0])
+    Phi, Qd = _full_van_loan(f, x, u, 0.1)
+    f._prepare(f.thrust_matrix(ALPHA), f._lf_noise(None), 0.1, "test")
+    xn, Pn = f._predict(x, P, u, 0.1)
+    np.testing.assert_allclose(f._Phi, Phi, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(f._Qf, Qd, rtol=1e-9, atol=1e-12 * np.abs(Qd).max())
+    np.testing.assert_allclose(Pn, Phi @ P @ Phi.T + Qd, rtol=1e-10, atol=1e-14)
+    # the readable reference implementation gives the same
+    AD, dz, QdL = f.discretize_lf(x[6:], f.thrust_matrix(ALPHA), u, f._lf_noise(None), 0.1)
+    np.testing.assert_allclose(AD, Phi[6:, 6:], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(QdL, Qd[6:, 6:], rtol=1e-9, atol=1e-12 * np.abs(Qd).max())
+    np.testing.assert_allclose(x[6:] + dz, xn[6:], rtol=1e-13, atol=1e-15)
+    # state step = exact solution over Ts of the model linearised at x (ZOH input)
+    A = f.jacobian(x, u, ALPHA)
+    f0 = f.f_continuous(x, u, ALPHA)
+    lin = solve_ivp(lambda t, y: f0 + A @ (y - x), (0, 0.1), x, rtol=1e-12, atol=1e-14).y[:, -1]
+    np.testing.assert_allclose(xn, lin, rtol=1e-9, atol=1e-12)
+    # ... and second-order close to the nonlinear model (9)
+    nl = solve_ivp(lambda t, y: f.f_continuous(y, u, ALPHA), (0, 0.1), x, rtol=1e-12, atol=1e-14).y[:, -1]
+    np.testing.assert_allclose(xn, nl, atol=1e-6)
+
+
+def test_paper_three_term_qd_series_is_only_a_small_ts_approximation():
+    """(11)'s printed Q_D = Q Ts + (AQ + QA^T) Ts^2/2 + A Q A^T Ts^3/3 agrees with the exact
+    Van Loan Q_D to O(Ts^4) in the LF block (whose A is small), not in the wave block."""
+    f = MrEkf()
+    x = _state(f, np.full(18, 0.3), 0.4)
+    Ts = 0.1
+    A = f.jacobian(x, np.zeros(3), ALPHA)
+    G = f.process_noise()
+    _, Qd = _full_van_loan(f, x, np.zeros(3), Ts)
+    Q3 = G * Ts + (A @ G + G @ A.T) * Ts ** 2 / 2 + A @ G @ A.T * Ts ** 3 / 3
+    lf = slice(6, None)
+    np.testing.assert_allclose(Q3[lf, lf], Qd[lf, lf], atol=1e-3 * np.abs(Qd[lf, lf]).max())
+    assert np.abs(Q3[:6, :6] - Qd[:6, :6]).max() > 1e-3 * np.abs(Qd[:6, :6]).max()
+
+
+def test_wave_block_keeps_its_stationary_covariance():
+    """Independent check of Phi_w, Q_w,d: the stationary covariance of (4) is a fixed point
+    of the prediction, P_inf = Phi P_inf Phi^T + Q_d."""
+    f = MrEkf()
+    Phi, Qd = f.wave_discrete(0.1)
+    Pinf = f.P[:6, :6]
+    np.testing.assert_allclose(Phi @ Pinf @ Phi.T + Qd, Pinf, rtol=1e-10, atol=1e-16)
+    # and the stationary std of eta_WF is sigma sqrt(lambda omega0), as documented
+    p = EkfParams()
+    np.testing.assert_allclose(np.sqrt(np.diag(Pinf)[[1, 3, 5]]), p.sigma * np.sqrt(p.lam * p.omega0), rtol=1e-10)
+
+
+def test_updates_happen_exactly_when_counters_change():
+    f = MrEkf()
+    rng = np.random.default_rng(1)
+    pc = hc = 0
+    exp_p = exp_h = 0
+    for k in range(300):
+        dp = int(rng.integers(0, 3))  # 0: no new fix, 1 or 2 samples since the last step
+        dh = int(rng.integers(0, 2))
+        pc += dp
+        hc += dh
+        exp_p += dp > 0
+        exp_h += dh > 0
+        before = (f.pos_updates, f.head_updates)
+        f.step([0.0, 0.0, 0.0], pc, hc, np.zeros(3), ALPHA)
+        assert f.pos_updates - before[0] == (dp > 0)
+        assert f.head_updates - before[1] == (dh > 0)
+        assert f.nis_dof == 2 * (dp > 0) + (dh > 0)
+    assert (f.pos_updates, f.head_updates) == (exp_p, exp_h)
+    assert f.pos_rejected == f.head_rejected == 0
+
+
+def test_no_new_sample_means_prediction_only():
+    a, b = MrEkf(), MrEkf()
+    a.step([5.0, 5.0, 1.0], 0, 0, np.ones(3), ALPHA)  # counters unchanged: eta_m is ignored
+    b.step([0.0, 0.0, 0.0], 0, 0, np.ones(3), ALPHA)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.P, b.P)
+
+
+def test_heading_innovation_is_wrapped():
+    p = EkfParams(eta0=np.array([0.0, 0.0, math.pi - 0.01]))
+    f = MrEkf(p)
+    f.step([0.0, 0.0, -math.pi + 0.01], 0, 1, np.zeros(3), ALPHA)
+    assert f.innov[2] == pytest.approx(0.02, abs=1e-6)
+    assert abs(f.x[8]) > 3.0  # stayed near +-pi, did not swing through 0
+    assert -math.pi < f.x[8] <= math.pi
+
+
+def test_step_is_atomic_and_bad_inputs_are_named():
+    f = MrEkf()
+    f.step([0.1, 0.2, 0.3], 1, 1, np.ones(3), ALPHA)
+    snap = copy.deepcopy(f)
+    with pytest.raises(InputError, match="whole multiple"):
+        f.step([0.1, 0.2, 0.3], 2, 2, np.ones(3), ALPHA, None, 0.15)
+    with pytest.raises(InputError, match="eta_m"):
+        f.step([0.1, float("nan"), 0.3], 2, 2, np.ones(3), ALPHA)
+    np.testing.assert_array_equal(f.x, snap.x)
+    np.testing.assert_array_equal(f.P, snap.P)
+    assert (f.pos_updates, f.last_pos_count) == (snap.pos_updates, snap.last_pos_count)
+
+
+def test_deepcopy_and_pickle_reproduce_bit_identically():
+    f = MrEkf()
+    for k in range(5):
+        f.step([0.01 * k, 0.0, 0.01], k, k, np.ones(3), ALPHA)
+    g = copy.deepcopy(f)
+    h = pickle.loads(pickle.dumps(f))
+    for k in range(5, 15):
+        for m in (f, g, h):
+            m.step([0.01 * k, 0.0, 0.01], k // 2, k, np.full(3, 0.5), ALPHA)
+    for m in (g, h):
+        np.testing.assert_array_equal(m.x, f.x)
+        np.testing.assert_array_equal(m.P, f.P)
+
+
+def test_multiple_of_ts_step_equals_repeated_steps():
+    a, b = MrEkf(), MrEkf()
+    a.step([0.1, 0.0, 0.0], 1, 1, np.ones(3), ALPHA, None, 0.3)
+    b.step([0.1, 0.0, 0.0], 1, 1, np.ones(3), ALPHA)
+    b.step([0.1, 0.0, 0.0], 1, 1, np.ones(3), ALPHA)
+    b.step([0.1, 0.0, 0.0], 1, 1, np.ones(3), ALPHA)
+    np.testing.assert_allclose(a.x, b.x, rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(a.P, b.P, rtol=1e-12, atol=1e-18)
+
+
+def test_set_wave_model_keeps_estimates_and_rederives_discretisation():
+    f = MrEkf()
+    for k in range(20):
+        f.step([0.01 * math.sin(k), 0.0, 0.0], k, k, np.ones(3), ALPHA)
+    x0, P0 = f.x.copy(), f.P.copy()
+    Phi_old = f.wave_discrete(0.1)[0].copy()
+    w0, lam, sg = np.array([3.0, 3.5, 4.0]), np.array([0.08, 0.1, 0.12]), np.array([0.02, 0.02, 0.01])
+    f.set_wave_model(w0, lam, sg)
+    np.testing.assert_array_equal(f.x, x0)  # no jump
+    np.testing.assert_array_equal(f.P, P0)
+    assert not np.allclose(f.wave_discrete(0.1)[0], Phi_old)
+    # the next step equals that of a filter built with the new wave model and the same state
+    g = MrEkf(EkfParams(omega0=w0, lam=lam, sigma=sg))
+    g.__dict__.update({k: copy.deepcopy(v) for k, v in f.__dict__.items()
+                       if k in ("x", "P", "last_pos_count", "last_head_count")})
+    for m in (f, g):
+        m.step([0.02, 0.0, 0.0], 100, 100, np.ones(3), ALPHA)
+    np.testing.assert_allclose(f.x, g.x, rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(f.P, g.P, rtol=1e-12, atol=1e-18)
+    with pytest.raises(ParameterError, match=r"wave\.omega0\.e"):
+        f.set_wave_model([3.0, -1.0, 3.0], lam, sg)
+
+
+def test_known_thruster_failure_zeroes_its_disturbance_and_input():
+    f = MrEkf()
+    f.step([0.0, 0.0, 0.0], 1, 1, np.ones(3), ALPHA)
+    f.x[12] = 0.7
+    g = copy.deepcopy(f)
+    f.step([0.0, 0.0, 0.0], 2, 2, [5.0, 1.0, 1.0], ALPHA, [True, False, False])
+    g.step([0.0, 0.0, 0.0], 2, 2, [-9.0, 1.0, 1.0], ALPHA, [True, False, False])
+    np.testing.assert_array_equal(f.x, g.x)  # the failed thruster's command has no effect
+    assert f.x[12] == 0.0 and np.all(f.P[12, :] == 0.0)
+    f.step([0.0, 0.0, 0.0], 3, 3, np.ones(3), ALPHA, [False, False, False])  # restored
+    assert f.P[12, 12] > 0.0
+
+
+@pytest.mark.parametrize("kw,name", [
+    (dict(p0_eta=np.array([1.0, 0.0, 0.1])), "P0.eta.e"),
+    (dict(p0_d=np.array([0.1, -1.0, 0.1])), "P0.d[2]"),
+    (dict(q_nu=np.array([1e-2, -1e-3, 1e-3])), "Q.nu.v"),
+    (dict(r_psi=0.0), "R.psi"),
+    (dict(omega0=np.array([0.0, 4.0, 4.0])), "wave.omega0.n"),
+    (dict(lam=np.array([0.1, 0.1, float("nan")])), "wave.lambda.psi"),
+    (dict(Ts=0.0), "Ts"),
+    (dict(gate_pos=-1.0), "gate.pos"),
+])
+def test_unusable_parameters_are_rejected_naming_the_parameter(kw, name):
+    with pytest.raises(ParameterError) as ei:
+        MrEkf(EkfParams(**kw))
+    assert f"'{name}'" in str(ei.value)
+    assert "allowed range" in str(ei.value)
+
+
+def test_other_thruster_count_gives_a_matching_state():
+    v = VesselParams()
+    v.thrusters = v.thrusters[:2]
+    f = MrEkf(EkfParams(vessel=v))
+    assert f.n == 17
+    f.step([0.0, 0.0, 0.0], 1, 1, [1.0, 1.0], [0.0, 0.0])
+    assert f.x.shape == (17,) and f.P.shape == (17, 17)
+
+
+@settings(max_examples=30, deadline=None)
+@given(k=st.integers(1, 3), seed=st.integers(0, 2 ** 31))
+def test_small_spd_inverse_matches_numpy(k, seed):
+    from fmus.mr_ekf.ekf import _inv_spd
+
+    a = np.random.default_rng(seed).standard_normal((k, k))
+    S = a @ a.T + 0.1 * np.eye(k)
+    np.testing.assert_allclose(_inv_spd(S.tolist()), np.linalg.inv(S), rtol=1e-9, atol=1e-12)
+
+
+def test_changing_azimuths_give_the_same_result_as_a_fresh_filter():
+    """The prediction templates are reused between steps; a new alpha must be taken into
+    account exactly as by a filter that never saw the old one."""
+    a = MrEkf()
+    a.step([0.0, 0.0, 0.0], 1, 1, [3.0, 3.0, 1.0], ALPHA)
+    b = copy.deepcopy(a)
+    b._tkey = None  # forces a full rebuild
+    new_alpha = ALPHA + [0.5, -0.2, 0.1]
+    for m in (a, b):
+        m.step([0.01, 0.0, 0.0], 2, 2, [3.0, 3.0, 1.0], new_alpha)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.P, b.P)
+    # and the azimuth matters
+    c = copy.deepcopy(b)
+    for m in (b, c):
+        m.step([0.01, 0.0, 0.0], 3, 3, [3.0, 3.0, 1.0], new_alpha if m is b else ALPHA)
+    assert not np.allclose(b.x, c.x, rtol=0, atol=1e-12)
+
+
+def test_first_fix_far_from_the_prior_is_accepted_then_outliers_are_gated():
+    """The master may start the vessel away from the filter's eta0: the first sample of each
+    sensor is not gated (NIS would be 10^2/1 = 100 > 23 here); later ones are."""
+    f = MrEkf()
+    f.step([10.0, -10.0, 2.0], 1, 1, np.zeros(3), ALPHA)
+    assert (f.pos_updates, f.head_updates, f.pos_rejected, f.head_rejected) == (1, 1, 0, 0)
+    assert f.nis_pos > 23.0
+    assert abs(f.x[6] - 10.0) < 0.1 and abs(f.x[8] - 2.0) < 0.05
+    for k in range(2, 30):
+        f.step([10.0, -10.0, 2.0], k, k, np.zeros(3), ALPHA)
+    f.step([15.0, -10.0, 2.0], 30, 30, np.zeros(3), ALPHA)  # a 5 m outlier
+    assert f.pos_rejected == 1 and f.head_rejected == 0
