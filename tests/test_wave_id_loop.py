@@ -1,0 +1,236 @@
+"""Wave-model identification in the loop (issue 10, phase 2).
+
+Case 2 conditions (moderate sea, Table 1, Froude-scaled 1:30), in-process plant
+(fmus.vessel_plant, JONSWAP harmonic waves) and MR-EKF (fmus.mr_ekf.ekf), open loop:
+no thrust, and the second-order drift and the bias random walk of the plant are
+switched off, so the vessel holds its heading and the sea state seen by the sensors
+is stationary (with drift on and no DP control the hull turns by ~60 deg in 219 s,
+which changes the encounter angle: that is the heading trigger's business, tested
+separately). Position fixes 5 Hz with 1 mm noise (optical tracking as in MCLab; the
+plant's DGPS-class default of 1 cm hides the sway wave peak, see
+test_default_sensor_noise_is_refused_not_misfitted).
+
+"Correctly tuned" filter: the 2nd-order approximation (Fossen 2011 Sec. 8.2.4) of the
+plant's *analytic* response spectra per DOF: surge/sway (rao cos/sin beta)^2 S(w), yaw
+(rao_psi sin 2 beta)^2 (w^2/g)^2 S(w), S the JONSWAP of the plant on its component
+band [0.5, 3] w0 (computed here by grid search, independent of wave_id).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fmus.mr_ekf import wave_id as W
+from fmus.mr_ekf.ekf import EkfParams, MrEkf
+from tests.fmi_util import Fmu
+
+plant_mod = pytest.importorskip("fmus.vessel_plant.model")
+waves_mod = pytest.importorskip("fmus.vessel_plant.waves")
+
+H = 0.1  # s, filter and loop step
+POS_STD = 1e-3  # m
+
+
+def fossen_grid(w, S):
+    i = int(np.argmax(S))
+    wp, sig = w[i], math.sqrt(S[i])
+    lams = np.linspace(0.02, 1.0, 4901)
+    err = [np.sum((S - 4 * (l * wp * sig) ** 2 * w ** 2 / ((wp ** 2 - w ** 2) ** 2 + 4 * (l * wp * w) ** 2)) ** 2)
+           for l in lams]
+    return wp, float(lams[int(np.argmin(err))]), sig
+
+
+def plant_reference(pl):
+    w0, b = pl.w0, pl.beta
+    rx, ry, rp = pl.rao
+    w = np.linspace(pl.params["wave.band_lo"] * w0, pl.params["wave.band_hi"] * w0, 20001)
+    S = waves_mod.jonswap(w, pl.hs, w0, pl.params["sea.gamma"])
+    return [fossen_grid(w, (rx * math.cos(b)) ** 2 * S), fossen_grid(w, (ry * math.sin(b)) ** 2 * S),
+            fossen_grid(w, (rp * math.sin(2 * b)) ** 2 * (w ** 2 / 9.81) ** 2 * S)]
+
+
+def make_plant(seed, pos_std=POS_STD):
+    return plant_mod.VesselPlant({"seed": seed, "pos.std": pos_std, "drift.enable": False,
+                                  "bias.enable": False, "sea.Hs": 1.0, "sea.omega0": 0.9})
+
+
+def band_power(x, w0):
+    om, G = W.welch_psd_rad(np.asarray(x) - np.mean(x), 1.0 / H, 256)
+    m = (om > 0.5 * w0) & (om < 2.0 * w0)
+    return float(np.trapezoid(G[m], om[m]))
+
+
+@pytest.fixture(scope="module")
+def case2_run():
+    pl = make_plant(seed=5)
+    refs = plant_reference(pl)
+    w_true = np.array([r[0] for r in refs])
+    lam_true = np.array([r[1] for r in refs])
+    sig_true = np.array([W.sigma_for_intensity(r[2], 1.0) for r in refs])  # filter: unit-intensity w_w
+    R = dict(r_pos=np.full(2, POS_STD ** 2), r_psi=pl.params["head.std"] ** 2)
+    good = MrEkf(EkfParams(omega0=w_true, lam=lam_true, sigma=sig_true, **R))
+    off = dict(omega0=0.7 * w_true, lam=np.full(3, 0.1), sigma=sig_true, **R)  # omega0 30 % low
+    idf, bad = MrEkf(EkfParams(**off)), MrEkf(EkfParams(**off))
+    wid = W.WaveIdentifier(W.LoopConfig(), noise_var={"n": R["r_pos"][0], "e": R["r_pos"][1], "psi": R["r_psi"]})
+    T = 2 * W.INTERVAL_DEFAULT + 1.0
+    lp = lh = 0
+    rec, jumps = [], None
+    t_id = None
+    for _ in range(int(T / H)):
+        d = pl.output_dict()
+        t = pl.t
+        em = [d["eta_m.n"], d["eta_m.e"], d["eta_m.psi"]]
+        pc, hc = d["pos.count"], d["head.count"]
+        before = (idf.x.copy(), idf.P.copy())
+        fits = wid.step(t, em, pc != lp, hc != lh, idf)
+        if fits is not None and t_id is None:
+            t_id = t
+            jumps = (before, (idf.x.copy(), idf.P.copy()), dict(fits), idf.omega0.copy())
+        lp, lh = pc, hc
+        for f in (good, idf, bad):
+            f.step(em, pc, hc, [0.0] * 3, [0.0] * 3)
+        rec.append([t] + good.eta_hat.tolist() + idf.eta_hat.tolist() + bad.eta_hat.tolist())
+        pl.step(H)
+    return dict(rec=np.array(rec), t_id=t_id, jumps=jumps, w_true=w_true, wid=wid, w0=pl.w0)
+
+
+def test_reidentification_within_one_window(case2_run):
+    r = case2_run
+    # the first identification happens when one window (20 min full scale) is recorded
+    assert r["t_id"] == pytest.approx(W.INTERVAL_DEFAULT, abs=2 * H)
+    _, _, fits, w_after = r["jumps"]
+    for i, d in enumerate(("n", "e")):
+        assert fits[d].ok, fits[d].reason
+        assert abs(w_after[i] / r["w_true"][i] - 1) <= 0.10, (d, w_after[i], r["w_true"][i])
+    assert r["wid"].runs == 2
+
+
+def test_update_has_no_jump_in_the_estimates(case2_run):
+    (x0, P0), (x1, P1), _, _ = case2_run["jumps"]
+    assert np.array_equal(x0, x1) and np.array_equal(P0, P1)
+
+
+def test_lf_wave_content_within_3db_of_the_tuned_filter(case2_run):
+    r = case2_run
+    rec = r["rec"]
+    sel = rec[:, 0] >= r["t_id"] + 5.0  # the window after the (first) identification
+    for j, d in enumerate(("n", "e", "psi")):
+        p_good, p_id, p_bad = (band_power(rec[sel, 1 + 3 * k + j], r["w0"]) for k in range(3))
+        db_id = 10 * math.log10(p_id / p_good)
+        db_bad = 10 * math.log10(p_bad / p_good)
+        assert db_id <= 3.0, (d, db_id)
+        # the mistuned filter is clearly worse: the test can fail
+        assert db_bad > 4.0, (d, db_bad)
+
+
+def test_default_sensor_noise_is_refused_not_misfitted():
+    """With the plant's default 1 cm position noise the sway wave peak (beta = 150 deg:
+    sin^2 = 0.25 of the elevation spectrum) is barely above the white floor: the known
+    noise floor (filter R) is used and the sway fit is refused, never accepted with a
+    wrong lambda."""
+    pl = make_plant(seed=3, pos_std=0.01)
+    wid = W.WaveIdentifier(W.LoopConfig(), noise_var={"n": 1e-4, "e": 1e-4, "psi": pl.params["head.std"] ** 2})
+    ekf = MrEkf(EkfParams(r_pos=np.full(2, 1e-4)))
+    w_before = ekf.omega0.copy()
+    lp = lh = 0
+    fits = None
+    while fits is None:
+        d = pl.output_dict()
+        fits = wid.step(pl.t, [d["eta_m.n"], d["eta_m.e"], d["eta_m.psi"]], d["pos.count"] != lp,
+                        d["head.count"] != lh, ekf)
+        lp, lh = d["pos.count"], d["head.count"]
+        pl.step(H)
+    assert not fits["e"].ok
+    assert ekf.omega0[1] == w_before[1]
+    assert any("wave model e kept" in m for m in wid.log)
+
+
+# ----------------------------------------------------------------- triggers
+def _feed(wid, ekf, t_end, psi_of_t, t0=0.0, fs=10.0, seed=0):
+    """2nd-order wave motion in all DOFs at 10 Hz (pos on every other sample)."""
+    rng = np.random.default_rng(seed)
+    fits_at = []
+    n = int(round((t_end - t0) * fs))
+    for k in range(n):
+        t = t0 + k / fs
+        em = [0.01 * math.sin(4.9 * t) + 1e-3 * rng.standard_normal(),
+              0.01 * math.cos(5.1 * t) + 1e-3 * rng.standard_normal(), psi_of_t(t)]
+        if wid.step(t, em, k % 2 == 0, True, ekf) is not None:
+            fits_at.append(t)
+    return fits_at
+
+
+def test_interval_and_heading_triggers():
+    cfg = W.LoopConfig(interval=1000.0, window=60.0, heading_threshold=math.radians(10))
+    wid = W.WaveIdentifier(cfg)
+    # small heading wander (3 deg) and a 20 deg turn at t = 150 s
+    psi = lambda t: math.radians(3) * math.sin(0.05 * t) + (math.radians(20) if t >= 150 else 0.0)  # noqa: E731
+    at = _feed(wid, None, 400.0, psi)
+    # no identification before the interval elapses, except 60 s after the turn
+    assert len(at) == 1 and at[0] == pytest.approx(150.0 + 60.0, abs=0.3)
+    assert wid.heading_triggers == 1
+    # the interval trigger alone: every `interval` s once the window is full
+    wid2 = W.WaveIdentifier(W.LoopConfig(interval=100.0, window=60.0))
+    at2 = _feed(wid2, None, 350.0, lambda t: 0.0)
+    assert at2 == pytest.approx([100.0, 200.0, 300.0], abs=0.15)
+
+
+def test_loop_config_errors_name_the_parameter():
+    with pytest.raises(W.ParameterError, match="wave_id.interval"):
+        W.LoopConfig(interval=0.0).validate()
+    with pytest.raises(W.ParameterError, match="wave_id.heading_threshold"):
+        W.LoopConfig(heading_threshold=-1.0).validate()
+
+
+# ----------------------------------------------------------------- through FMI
+def _sim_wave(w0, lam, sig, fs, T, seed):
+    """Exact discretisation of (4), unit intensity (the filter's convention)."""
+    from scipy import linalg
+    A = np.array([[0.0, 1.0], [-w0 ** 2, -2 * lam * w0]])
+    E = np.array([[0.0], [2 * lam * w0 * sig]])
+    F = linalg.expm(np.block([[-A, E @ E.T], [np.zeros((2, 2)), A.T]]) / fs)
+    Ad = F[2:, 2:].T
+    Qd = Ad @ F[:2, 2:]
+    L = np.linalg.cholesky(0.5 * (Qd + Qd.T))
+    rng = np.random.default_rng(seed)
+    x = np.zeros(2)
+    y = np.empty(int(T * fs))
+    for k in range(y.size):
+        y[k] = x[1]
+        x = Ad @ x + L @ rng.standard_normal(2)
+    return y
+
+
+def test_fmu_reidentifies_and_state_round_trip(fmu_dir):
+    path = fmu_dir / "mr_ekf.fmu"
+    if not path.exists():
+        pytest.skip("mr_ekf FMU not built")
+    w_true, lam, sig = 5.2, 0.1, 0.02  # model scale; filter convention sigma (unit intensity)
+    y = _sim_wave(w_true, lam, sig, 10.0, 200.0, 1)
+    params = {"wave_id.enabled": True, "wave_id.interval": 80.0, "wave_id.window": 80.0,
+              "wave_id.sea_state": 2, "wave.omega0.n": 0.7 * w_true, "R.n": 1e-8}
+    with Fmu(path, params=params) as f:
+        def drive(k0, k1):
+            for k in range(k0, k1):
+                f.set("eta_m.n", y[k])
+                f.set("pos.count", k + 1)
+                f.set("head.count", k + 1)
+                f.step(0.1)
+        drive(0, 780)
+        assert f.get("wave_id.runs") == 0 and f.get("wave_id.omega0.n") == pytest.approx(0.7 * w_true)
+        s = f.fmu.getFMUstate()
+        t0 = f.t
+        drive(780, 900)
+        assert f.get("wave_id.runs") == 1, f.messages
+        w_id = f.get("wave_id.omega0.n")
+        assert abs(w_id / w_true - 1) < 0.10
+        assert f.get("wave.omega0.n") == w_id  # the tunable parameter shows the model in use
+        first = [f.get(n) for n in ("eta_hat.n", "eta_wf_hat.n", "wave_id.sigma.n", "P.trace")]
+        f.fmu.setFMUstate(s)
+        f.t = t0
+        drive(780, 900)
+        assert [f.get(n) for n in ("eta_hat.n", "eta_wf_hat.n", "wave_id.sigma.n", "P.trace")] == first
+        assert any("wave_id" in m and "identified" in m for m in f.messages)
+        f.fmu.freeFMUstate(s)
