@@ -151,3 +151,35 @@ def test_terminate_reinstantiate_and_reset(fmu_dir, name):
         b.fmu.exitInitializationMode()
         b.t = 0.0
         assert run(b) == ref  # reset returns to the initial state exactly
+
+
+_UNLOAD_LOOP = r"""
+import shutil, sys
+from tests.fmi_util import Fmu
+for k in range(8):
+    f = Fmu(sys.argv[1], init=False, instance=f"u{k}")
+    out = next(v.name for v in f.md.modelVariables if v.causality == "output")
+    f.set(out, 1.0)  # an output cannot be set: the FMU logs an error
+    f.fmu.exitInitializationMode()
+    f.fmu.terminate()
+    f.fmu.freeInstance()  # fmpy: fmi2FreeInstance *and* dlclose of the binary
+    shutil.rmtree(f.dir)
+print("survived")
+"""
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_logging_then_unloading_the_library_does_not_corrupt_the_host(fmu_dir, name):
+    """Regression: with pythonfmu 0.7.0, log + freeInstance + dlclose corrupted
+    the heap (about half of such runs segfaulted); the adapter now pins the
+    binary with RTLD_NODELETE. Run in a child process so a regression cannot
+    take the test session down."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    for _ in range(2):
+        r = subprocess.run([sys.executable, "-c", _UNLOAD_LOOP, str(_path(fmu_dir, name))],
+                           capture_output=True, text=True, timeout=300,
+                           cwd=str(Path(__file__).resolve().parent.parent))
+        assert r.returncode == 0 and "survived" in r.stdout, (r.returncode, r.stderr[-2000:])

@@ -58,6 +58,37 @@ from .variables import Var
 # Relative tolerance when checking that doStep continues the last step.
 TIME_TOL = 1e-9
 
+_PINNED: dict[str, Any] = {}
+
+
+def _pin_binary(resources: str | None) -> None:
+    """Keep this FMU's own binary loaded until process exit (RTLD_NODELETE).
+
+    Measured here with pythonfmu 0.7.0: once an instance has emitted a log
+    message, a host that frees the instance *and unloads the library*
+    (fmpy's ``freeInstance()`` does ``dlclose``) corrupts the heap, and a
+    later instantiation or garbage collection segfaults. Freeing without
+    unloading never crashed. Re-opening our own binary with RTLD_NODELETE
+    makes every later ``dlclose`` keep it mapped, for every host (fmpy,
+    libcosim, C hosts). Cost: the library stays in memory until exit.
+    Linux only; elsewhere a no-op. See docs/FMI-NOTES.md.
+    """
+    import ctypes
+    import os
+    import sys
+    from pathlib import Path
+
+    if not sys.platform.startswith("linux") or not resources or not hasattr(os, "RTLD_NODELETE"):
+        return
+    try:
+        res = resources[7:] if resources.startswith("file://") else resources
+        for so in sorted((Path(res).parent / "binaries" / "linux64").glob("*.so")):
+            key = str(so.resolve())
+            if key not in _PINNED:
+                _PINNED[key] = ctypes.CDLL(key, mode=os.RTLD_NOW | os.RTLD_NODELETE)
+    except OSError:
+        pass  # not fatal: only the unload protection is lost
+
 _INSTANTIATED, _INIT, _RUNNING, _TERMINATED = range(4)
 _PHASE_NAMES = ("instantiated", "initializationMode", "stepping", "terminated")
 
@@ -123,6 +154,7 @@ class FmuAdapter(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        _pin_binary(kwargs.get("resources"))
         lay = self._layout()
         self.modelName = self.MODEL_NAME
         self.description = self.DESCRIPTION
