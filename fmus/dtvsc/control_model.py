@@ -1,0 +1,53 @@
+"""Discrete control model of the paper, eqs. (13)-(15).
+
+Continuous low-frequency model (1): M nu_dot + D nu = tau (body frame {b}),
+with nu = [u, v, r] (m/s, m/s, rad/s) and tau = [X, Y, N] (N, N, N.m).
+With a zero-order hold over the sample time Ts (s), (13) gives
+
+    nu(k+1) = F nu(k) + G tau(k) + G_b(k) + G_d(k),
+    F = expm(-M^-1 D Ts),      G = int_0^Ts expm(-M^-1 D s) M^-1 ds.
+
+F and G are computed together from the augmented matrix exponential
+(Van Loan 1978; reading notes on (11)):
+
+    expm([[A, B], [0, 0]] Ts) = [[F, G], [0, I]],  A = -M^-1 D, B = M^-1,
+
+which needs no inverse of A (A may be singular when D has a zero row).
+tau*(k) = G tau(k) of (14) is a velocity increment (m/s, m/s, rad/s); the
+force to allocate is tau = G^-1 tau* (reading notes on (13)-(14)).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..common.errors import ParameterError
+
+
+def discretize(M: np.ndarray, D: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return (F, G) of (13) for mass matrix M (kg, kg.m, kg.m2), damping D
+    (kg/s, ...) and sample time Ts (s). F is dimensionless, G maps N -> m/s."""
+    if not (np.isfinite(Ts) and Ts > 0.0):
+        raise ParameterError(f"'Ts' = {Ts!r} s: the controller sample time must be finite and > 0")
+    M = np.asarray(M, float)
+    D = np.asarray(D, float)
+    Minv = np.linalg.inv(M)
+    A = -Minv @ D
+    aug = np.zeros((6, 6))
+    aug[:3, :3] = A * Ts
+    aug[:3, 3:] = Minv * Ts
+    E = expm(aug)
+    return E[:3, :3].copy(), E[:3, 3:].copy()
+
+
+def damping_uncertainty_bound(M: np.ndarray, D: np.ndarray, Ts: float, rel: float) -> np.ndarray:
+    """Elementwise bound Delta F of (16) when the true M^-1 D lies within a
+    relative factor (1 +- rel) of the nominal one: max over the two extreme
+    scalings (F is monotone in the scaling for each entry to first order;
+    the midpoint is also checked). Dimensionless, 3x3, >= 0."""
+    F0, _ = discretize(M, D, Ts)
+    A = -np.linalg.solve(np.asarray(M, float), np.asarray(D, float))
+    out = np.zeros((3, 3))
+    for c in (1.0 - rel, 1.0 - 0.5 * rel, 1.0 + 0.5 * rel, 1.0 + rel):
+        out = np.maximum(out, np.abs(expm(A * c * Ts) - F0))
+    return out

@@ -1,0 +1,239 @@
+"""The complete DTVSC DP controller of the paper, Section 4: reference
+(18)-(21), sliding-mode law (22)-(27) on the control model (13)-(15), band
+(28), integral action (29)-(30), thrust allocation (5)-(6) and anti-windup.
+FMI-free; the FMU adapter :mod:`.fmu` maps variables onto it.
+
+One sample k (at time t = k Ts), all computed from the inputs at t:
+
+1. nu(k): the filter's nu_hat (default), or with ``nu_source = 1`` the
+   backward difference nu(k) = R(psi(k))^T (eta(k) - eta(k-1)) / Ts (heading
+   difference wrapped), for running on raw measurements, which carry no
+   velocity. It lags by Ts/2 and amplifies position noise by 1/Ts.
+2. eta_d(k), nu*(k): :class:`.reference.ReferenceGenerator`.
+3. s(k), tau*_eq(k), tau*_n(k): :class:`.law.SlidingModeLaw`.
+4. Integral action (29) over the earth-frame error, in force units (N, N,
+   N.m): tau_I(k) = sat(tau_I(k-1) + K_I Ts (eta_d(k-1) - eta(k-1))), heading
+   error wrapped. Deviations from the printed (29): the error is taken
+   against the bounded trajectory eta_d, not the step setpoint eta*, so a
+   setpoint move does not wind the integral up; each component is clamped to
+   |tau_I,j| <= tau_I_max_j; and it is frozen in an earth-frame component
+   while the last allocation left an unmet force in that component with the
+   same sign as the integration (conditional integration, anti-windup).
+5. Total (30) as the reading notes correct it: tau_c = G^-1 tau* + R(psi)^T tau_I
+   (tau* is a velocity increment, tau_I an earth-frame force).
+6. Allocation: thrust and azimuth commands, achieved tau and the unmet part.
+7. Anti-windup of (27): the memory tau*_n(k-1) used inside the band stores the
+   applied part tau*_n(k) - G tau_unmet(k), so saturation does not wind it up.
+
+Band (28): rho = Delta F |nu|_max + Delta G_b + Delta G_d + rho* (+ rho_I),
+computed per DOF from physical bounds (all >= 0):
+
+* Delta F from a relative uncertainty ``unc.damping_rel`` of M^-1 D (16),
+  times the speed bound V of (21) (the vessel tracks nu*, which is bounded by V);
+* Delta G_b = |G| [b_ne, b_ne, b_psi], b_ne = hypot(b_max.n, b_max.e): the
+  earth-fixed bias b (N, N, N.m) seen in {b} through R(psi)^T (17);
+* Delta G_d = |G| |T| d_max: a bias d_max (N) on every thruster (7), |T| the
+  elementwise bound of (6) over all angles;
+* rho* of (20);
+* rho_I = |G| [I_ne, I_ne, I_psi] with I_ne = hypot(tau_I_max.n, tau_I_max.e):
+  the integral force is not in the model (15), so it acts like a disturbance;
+  counting its bound keeps |delta| <= rho and s cannot be trapped outside the
+  band at s* = (delta - theta rho) / (1 - theta) (reading notes). Switchable
+  (``integral.in_rho``) only to demonstrate the run-off in a test;
+* plus ``rho_margin`` (m/s, m/s, rad/s), which may be negative; the resulting
+  rho must be >= 0.
+Input-gain uncertainty (Delta G tau) is not in (28), as in the paper.
+
+Computational delay: the command computed from the samples at t is the
+output after doStep(t, Ts), i.e. it acts on [t + Ts, t + 2 Ts) in a
+Gauss-Seidel chain (plant -> filter -> controller) and on [t, t + Ts) in
+the model (15) only if the master applies it at once. This is the usual
+one-sample delay of a DP computer; (15) does not contain it, so it is part of
+the disturbance delta and of the reason for a nonzero band.
+
+A step is atomic: all results are computed into locals and committed at the
+end; the object is deep-copyable (numpy arrays and floats only).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..common.errors import InputError, ParameterError
+from ..common.geometry import wrap_angle
+from ..common.vessel import VesselParams
+from .allocation import AllocatorConfig, ThrustAllocator
+from .control_model import damping_uncertainty_bound, discretize
+from .law import SlidingModeLaw, check_design
+from .reference import ReferenceGenerator, ReferenceParams
+
+
+@dataclass
+class DtvscParams:
+    """All controller parameters. Units: see the field comments; defaults and
+    their sources in docs/fmus/dtvsc_model.md."""
+
+    vessel: VesselParams = field(default_factory=VesselParams)
+    Ts: float = 0.1  # s, sample time (paper Section 3: Ts)
+    # (23)-(24): double root at 0.8 per DOF, z^2 - 1.6 z + 0.64 (time constant -Ts/ln 0.8 = 0.45 s)
+    lambda1: tuple = (-1.6, -1.6, -1.6)  # 1
+    lambda2: tuple = (0.64, 0.64, 0.64)  # 1
+    theta: tuple = (0.5, 0.5, 0.5)  # 1, (27): halves the distance to the band each sample
+    ref: ReferenceParams = field(default_factory=ReferenceParams)
+    # (28) ingredients
+    damping_rel: float = 0.5  # 1, relative uncertainty of M^-1 D (the CS3 M, D are a stand-in)
+    b_max: tuple = (3.0, 3.0, 1.0)  # N, N, N.m: bound on the earth-fixed bias b (n, e, psi)
+    d_max: float = 0.5  # N, bound on each thruster's input disturbance d (7)
+    rho_margin: tuple = (0.0, 0.0, 0.0)  # m/s, m/s, rad/s, added to rho
+    integral_in_rho: bool = True
+    # (29)
+    K_I: tuple = (0.5, 0.5, 0.5)  # N/(m.s), N/(m.s), N.m/(rad.s)
+    tau_I_max: tuple = (3.0, 3.0, 1.0)  # N, N, N.m, per earth-frame component
+    # feedback source
+    nu_source: int = 0  # 0: nu_hat input; 1: backward difference of eta
+    # allocation
+    reversible: bool = True
+    q_N: float = 10.0  # 1/m^2
+    slew_max: float = math.radians(60.0)  # rad/s, azimuth slew rate assumed by the allocation
+
+    def validate(self) -> "DtvscParams":
+        self.vessel.validate()
+        if not (math.isfinite(self.Ts) and self.Ts > 0):
+            raise ParameterError(f"'Ts' = {self.Ts!r} s: the sample time must be finite and > 0")
+        if abs(self.ref.Ts - self.Ts) > 1e-12:
+            self.ref = ReferenceParams(**{**self.ref.__dict__, "Ts": self.Ts})
+        self.ref.validate()
+        check_design(self.lambda1, self.lambda2, self.theta)
+        if not (math.isfinite(self.damping_rel) and 0 <= self.damping_rel < 1):
+            raise ParameterError(f"'unc.damping_rel' = {self.damping_rel!r}: allowed range [0, 1)")
+        for name, vals, units in (("unc.b_max", self.b_max, ("N", "N", "N.m")),
+                                  ("tau_I_max", self.tau_I_max, ("N", "N", "N.m")),
+                                  ("K_I", self.K_I, ("N/(m.s)", "N/(m.s)", "N.m/(rad.s)"))):
+            for d, v, u in zip(("n", "e", "psi"), vals, units):
+                if not (math.isfinite(v) and v >= 0):
+                    raise ParameterError(f"'{name}.{d}' = {v!r} {u}: must be finite and >= 0")
+        if not (math.isfinite(self.d_max) and self.d_max >= 0):
+            raise ParameterError(f"'unc.d_max' = {self.d_max!r} N: must be finite and >= 0")
+        for d, v in zip(("u", "v", "r"), self.rho_margin):
+            if not math.isfinite(v):
+                raise ParameterError(f"'rho_margin.{d}' = {v!r}: must be finite")
+        if self.nu_source not in (0, 1):
+            raise ParameterError(f"'nu_source' = {self.nu_source!r}: allowed values 0 (nu_hat input) or 1 (difference eta)")
+        return self
+
+
+def band(p: DtvscParams, F, G) -> tuple[np.ndarray, dict]:
+    """rho of (28) per DOF (m/s, m/s, rad/s) and its parts (for docs/tests)."""
+    vp = p.vessel
+    Gabs = np.abs(G)
+    V = np.asarray(p.ref.V, float)
+    dF = damping_uncertainty_bound(vp.M, vp.D, p.Ts, p.damping_rel)
+    parts = {
+        "F": dF @ V,
+        "b": Gabs @ np.array([math.hypot(p.b_max[0], p.b_max[1])] * 2 + [p.b_max[2]]),
+        "d": Gabs @ (np.array([1.0, 1.0, 0.0]) * vp.n_thrusters
+                     + np.array([0.0, 0.0, float(np.sum(np.hypot(vp.x, vp.y)))])) * p.d_max,
+        "rho_star": np.asarray(p.ref.rho_star, float),
+        "I": (Gabs @ np.array([math.hypot(p.tau_I_max[0], p.tau_I_max[1])] * 2 + [p.tau_I_max[2]])
+              if p.integral_in_rho else np.zeros(3)),
+        "margin": np.asarray(p.rho_margin, float),
+    }
+    rho = sum(parts.values())
+    return rho, parts
+
+
+@dataclass
+class ControllerOutput:
+    thrust: np.ndarray  # N, per thruster in use
+    alpha: np.ndarray  # rad
+    tau_c: np.ndarray  # N, N, N.m  (30)
+    tau_ach: np.ndarray
+    tau_unmet: np.ndarray
+    s: np.ndarray  # (23)
+    tau_eq: np.ndarray  # (26)
+    tau_n: np.ndarray  # (27)
+    tau_I: np.ndarray  # (29), earth frame N, N, N.m
+    eta_d: np.ndarray  # m, m, rad
+    nu_d: np.ndarray  # nu*, m/s, m/s, rad/s
+    nu: np.ndarray  # the velocity fed back
+    feasible: bool
+
+
+class DtvscController:
+    def __init__(self, p: DtvscParams | None = None):
+        p = (p or DtvscParams()).validate()
+        self.p = p
+        vp = p.vessel
+        self.F, self.G = discretize(vp.M, vp.D, p.Ts)  # (13)
+        self.Ginv = np.linalg.inv(self.G)
+        self.rho, self.rho_parts = band(p, self.F, self.G)  # (28)
+        self.law = SlidingModeLaw(self.F, p.lambda1, p.lambda2, p.theta, self.rho)
+        self.ref = ReferenceGenerator(p.ref)
+        self.alloc = ThrustAllocator(AllocatorConfig(vp.x, vp.y, vp.f_max, vp.azimuth, vp.alpha0,
+                                                     reversible=p.reversible, q_N=p.q_N,
+                                                     slew_step=p.slew_max * p.Ts))
+        self.K_I = np.asarray(p.K_I, float)
+        self.tau_I_max = np.asarray(p.tau_I_max, float)
+        # state
+        self.k = 0
+        self.tau_I = np.zeros(3)
+        self.e_prev = np.zeros(3)  # eta_d(k-1) - eta(k-1), heading wrapped
+        self.eta_prev = np.zeros(3)
+        self.unmet_prev_n = np.zeros(3)  # R(psi) tau_unmet of the last sample (earth frame)
+        self.alpha_prev = vp.alpha0.copy()
+
+    def step(self, eta_hat, nu_hat, eta_ref, failed=None) -> ControllerOutput:
+        """One sample from the inputs at t (see module doc). eta_hat, eta_ref:
+        [n (m), e (m), psi (rad)]; nu_hat: [u, v (m/s), r (rad/s)]; failed:
+        bool per thruster."""
+        p = self.p
+        eta = np.asarray(eta_hat, float)
+        eta_ref = np.asarray(eta_ref, float)
+        for name, arr in (("eta_hat", eta), ("nu_hat", np.asarray(nu_hat, float)), ("eta_ref", eta_ref)):
+            if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+                raise InputError(f"'{name}' must be 3 finite values, got {arr!r}")
+        psi = float(eta[2])
+        c, s_ = math.cos(psi), math.sin(psi)
+        if p.nu_source == 1:
+            if self.k == 0:
+                nu = np.zeros(3)
+            else:
+                de = eta - self.eta_prev
+                de[2] = wrap_angle(de[2])
+                nu = np.array([c * de[0] + s_ * de[1], -s_ * de[0] + c * de[1], de[2]]) / p.Ts
+        else:
+            nu = np.asarray(nu_hat, float).copy()
+
+        eta_d, eta_d_dot, nu_star = self.ref.compute(eta, eta_ref)
+        lo = self.law.compute(nu, nu_star)
+
+        # integral action (29) with clamp and conditional integration
+        inc = self.K_I * p.Ts * self.e_prev
+        block = (self.unmet_prev_n != 0.0) & (np.sign(inc) == np.sign(self.unmet_prev_n))
+        inc = np.where(block, 0.0, inc)
+        tau_I = np.clip(self.tau_I + inc, -self.tau_I_max, self.tau_I_max)
+
+        tau_sm = self.Ginv @ lo.tau_star
+        tau_I_b = np.array([c * tau_I[0] + s_ * tau_I[1], -s_ * tau_I[0] + c * tau_I[1], tau_I[2]])
+        tau_c = tau_sm + tau_I_b  # (30), reading notes
+
+        nf = self.alloc.n
+        fl = np.zeros(nf, bool) if failed is None else np.asarray(failed, bool)[:nf]
+        a = self.alloc.allocate(tau_c, fl, self.alpha_prev)
+
+        # commit (atomic: nothing above changed the state)
+        e = eta_d - eta
+        e[2] = wrap_angle(e[2])
+        self.ref.commit(eta_d, eta_d_dot, nu_star)
+        self.law.commit(lo, lo.tau_n - self.G @ a.tau_unmet)
+        self.tau_I = tau_I
+        self.e_prev = e
+        self.eta_prev = eta.copy()
+        un = a.tau_unmet if not a.feasible else np.zeros(3)
+        self.unmet_prev_n = np.array([c * un[0] - s_ * un[1], s_ * un[0] + c * un[1], un[2]])
+        self.alpha_prev = a.alpha.copy()
+        self.k += 1
+        return ControllerOutput(a.thrust, a.alpha, tau_c, a.tau_ach, a.tau_unmet, lo.s, lo.tau_eq, lo.tau_n,
+                                tau_I, eta_d, nu_star, nu, a.feasible)

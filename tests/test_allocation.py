@@ -1,0 +1,201 @@
+"""Thrust allocation (paper (5)-(6)) for azimuth and fixed thrusters.
+
+Independent expectations: the achieved force is recomputed from the commands
+with the shared thruster matrix (6) (fmus.common.geometry); feasible demands
+are generated as T(alpha) u from random admissible thrusts and angles; the
+attainable maximum in a direction follows from the geometry.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from fmus.common.geometry import thruster_matrix, wrap_angle
+from fmus.common.vessel import VesselParams
+from fmus.dtvsc.allocation import AllocatorConfig, ThrustAllocator
+
+VP = VesselParams()  # CS3: two aft azimuths (21.9 N) and a bow azimuth (10 N)
+
+
+def cs3(reversible=True):
+    return ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, reversible=reversible))
+
+
+def mixed(reversible=True):
+    """Two aft azimuths, a bow tunnel (fixed, alpha0 = pi/2) and a fixed main propeller."""
+    x = np.array([-0.789, -0.789, 0.8, -0.9])
+    y = np.array([0.11, -0.11, 0.0, 0.0])
+    fm = np.array([21.9, 21.9, 8.0, 15.0])
+    az = np.array([True, True, False, False])
+    a0 = np.array([0.0, 0.0, math.pi / 2, 0.0])
+    return ThrustAllocator(AllocatorConfig(x, y, fm, az, a0, reversible=reversible)), (x, y, fm, az, a0)
+
+
+def achieved(res, x, y):
+    return thruster_matrix(res.alpha, x, y) @ res.thrust
+
+
+unit = st.floats(0.0, 1.0)
+angle = st.floats(-math.pi, math.pi)
+
+
+@settings(max_examples=150, deadline=None)
+@given(mag=st.tuples(unit, unit, unit), ang=st.tuples(angle, angle, angle), fail=st.integers(-1, 2),
+       util=st.floats(0.05, 0.999))
+def test_feasible_demand_is_met_within_limits(mag, ang, fail, util):
+    """Any tau = T(alpha) u with |u_i| <= f_max_i (one thruster possibly failed
+    and then not used to build tau) is met within 1e-6, without a thrust
+    above its limit, and the failed thruster gets zero thrust."""
+    u = np.array(mag) * VP.f_max * util
+    failed = np.zeros(3, bool)
+    if fail >= 0:
+        failed[fail] = True
+        u[fail] = 0.0
+    tau = thruster_matrix(np.array(ang), VP.x, VP.y) @ u
+    res = cs3().allocate(tau, failed)
+    assert np.max(np.abs(achieved(res, VP.x, VP.y) - tau)) <= 1e-6
+    assert np.all(np.abs(res.thrust) <= VP.f_max * (1 + 1e-12))
+    assert res.feasible
+    np.testing.assert_allclose(res.tau_unmet, tau - achieved(res, VP.x, VP.y), atol=1e-12)
+    if fail >= 0:
+        assert res.thrust[fail] == 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(mag=st.tuples(unit, unit, unit, unit), ang=st.tuples(angle, angle), rev=st.booleans())
+def test_fixed_direction_thrusters(mag, ang, rev):
+    A, (x, y, fm, az, a0) = mixed(rev)
+    u = np.array(mag) * fm * 0.99
+    if rev:
+        u[2] *= -1.0 if mag[0] > 0.5 else 1.0  # tunnel may push either way
+    alpha = np.array([ang[0], ang[1], a0[2], a0[3]])
+    tau = thruster_matrix(alpha, x, y) @ u
+    res = A.allocate(tau)
+    assert np.max(np.abs(achieved(res, x, y) - tau)) <= 1e-6
+    assert np.all(np.abs(res.thrust) <= fm * (1 + 1e-12))
+    assert res.alpha[2] == a0[2] and res.alpha[3] == a0[3]  # fixed thrusters keep their direction
+    if not rev:
+        assert np.all(res.thrust >= 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(tau=st.tuples(st.floats(-300, 300), st.floats(-300, 300), st.floats(-200, 200)), fail=st.integers(-1, 2))
+def test_limits_always_respected_and_unmet_reported(tau, fail):
+    """Also for unattainable demands: limits hold, and unmet = tau - T(alpha)u."""
+    tau = np.array(tau)
+    failed = np.zeros(3, bool)
+    if fail >= 0:
+        failed[fail] = True
+    res = cs3().allocate(tau, failed)
+    assert np.all(np.abs(res.thrust) <= VP.f_max * (1 + 1e-12))
+    np.testing.assert_allclose(res.tau_unmet, tau - achieved(res, VP.x, VP.y), atol=1e-9)
+    if not res.feasible:
+        assert np.max(np.abs(res.tau_unmet)) > 1e-6
+
+
+def test_surge_demand_beyond_capacity_saturates_at_the_geometric_maximum():
+    """Pure surge of 200 N > 2*21.9 + 10 = 53.8 N: the best attainable is all
+    thrusters forward (no yaw moment, symmetric aft pair, bow on the centre
+    line), so X_ach = 53.8 N and the unmet part is 146.2 N."""
+    res = cs3().allocate([200.0, 0.0, 0.0])
+    assert not res.feasible
+    assert res.tau_ach[0] == pytest.approx(53.8, abs=1e-4)
+    assert res.tau_unmet[0] == pytest.approx(146.2, abs=1e-4)
+    assert abs(res.tau_ach[1]) < 1e-4 and abs(res.tau_ach[2]) < 1e-4
+
+
+def test_one_failure_reduced_set_met_and_excess_reported():
+    """Bow thruster failed: the two aft azimuths (4 force components, 3 DOF)
+    still meet a modest demand. A pure yaw moment of 50 N.m is beyond them:
+    with X = Y = 0 the pair can only give N = 0.22 m * 21.9 N = 4.82 N.m (the
+    sway forces of two thrusters at the same x cancel in N when X = Y = 0), so
+    the result is reported unmet, and its weighted residual is no worse than
+    that of this known candidate, nor than doing nothing."""
+    failed = np.array([False, False, True])
+    A = cs3()
+    res = A.allocate([5.0, 2.0, 1.0], failed)
+    assert res.feasible and res.thrust[2] == 0.0
+    assert np.max(np.abs(achieved(res, VP.x, VP.y) - [5.0, 2.0, 1.0])) <= 1e-6
+    demand = np.array([0.0, 0.0, 50.0])
+    res = A.allocate(demand, failed)
+    assert not res.feasible and res.thrust[2] == 0.0
+    Q = np.diag([1.0, 1.0, A.cfg.q_N])
+
+    def cost(t):
+        r = demand - t
+        return r @ Q @ r
+
+    # candidate: thruster 1 pushes aft (Fx = -21.9), thruster 2 forward: X = Y = 0
+    cand = thruster_matrix(np.array([math.pi, 0.0, 0.0]), VP.x, VP.y) @ np.array([21.9, 21.9, 0.0])
+    assert cand[2] == pytest.approx(0.22 * 21.9)
+    assert cost(res.tau_ach) <= cost(cand) + 1e-6
+    assert cost(res.tau_ach) < cost(np.zeros(3))
+    np.testing.assert_allclose(res.tau_unmet, demand - achieved(res, VP.x, VP.y), atol=1e-9)
+
+
+def test_all_failed_everything_unmet():
+    res = cs3().allocate([3.0, -2.0, 1.0], np.ones(3, bool))
+    assert not res.feasible and np.all(res.thrust == 0.0)
+    np.testing.assert_allclose(res.tau_unmet, [3.0, -2.0, 1.0])
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_reversible_small_changes_never_demand_a_flip(seed):
+    """A slowly varying demand that passes through zero: with reversible
+    propellers each azimuth command moves by at most 90 deg per sample and
+    typically very little; the thrust changes sign instead."""
+    rng = np.random.default_rng(seed)
+    A = cs3(reversible=True)
+    tau = rng.uniform(-2, 2, 3)
+    drift = rng.uniform(-1, 1, 3) * 0.05
+    alpha_prev = VP.alpha0.copy()
+    jumps = []
+    signs = set()
+    for k in range(120):
+        tau = tau - drift * (1 if k < 60 else -1)  # goes through (about) zero and back
+        res = A.allocate(tau, None, alpha_prev)
+        d = np.abs([wrap_angle(a - b) for a, b in zip(res.alpha, alpha_prev)])
+        jumps.append(d)
+        assert np.all(d <= math.pi / 2 + 1e-12)
+        signs |= set(np.sign(res.thrust).tolist())
+        alpha_prev = res.alpha
+    # small changes of demand -> small changes of angle: median step well under 10 deg
+    assert np.median(np.array(jumps)) < math.radians(10)
+
+
+def test_non_reversible_thrust_is_never_negative():
+    A = cs3(reversible=False)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        res = A.allocate(rng.uniform(-20, 20, 3))
+        assert np.all(res.thrust >= 0.0)
+        assert np.all(np.abs(res.thrust) <= VP.f_max * (1 + 1e-12))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), rev=st.booleans())
+def test_slew_limited_angles_and_honest_report(seed, rev):
+    """With slew_step (rad per sample) every azimuth command stays within that
+    step of the previous one; the reported tau_ach is T(alpha)u of the
+    commands actually given, the shortfall is in tau_unmet, and |u| <= f_max.
+    Once the angles have had time to turn, a constant feasible demand is met."""
+    rng = np.random.default_rng(seed)
+    step = math.radians(6.0)  # 60 deg/s at Ts = 0.1 s
+    A = ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, reversible=rev,
+                                        slew_step=step))
+    alpha = VP.alpha0.copy()
+    tau = thruster_matrix(rng.uniform(-math.pi, math.pi, 3), VP.x, VP.y) @ (rng.uniform(0.1, 0.8, 3) * VP.f_max)
+    for k in range(80):  # 80 samples x 6 deg: any angle reachable
+        res = A.allocate(tau, None, alpha)
+        d = np.abs([wrap_angle(a - b) for a, b in zip(res.alpha, alpha)])
+        assert np.all(d <= step + 1e-12)
+        assert np.all(np.abs(res.thrust) <= VP.f_max * (1 + 1e-12))
+        if not rev:
+            assert np.all(res.thrust >= 0.0)
+        np.testing.assert_allclose(res.tau_unmet, tau - achieved(res, VP.x, VP.y), atol=1e-9)
+        alpha = res.alpha
+    assert res.feasible
