@@ -1,0 +1,73 @@
+"""``dpcosim run case1|case2|case3|PATH.toml [--out DIR] [--stop-time T]
+[--algorithm gauss-seidel|jacobi] [--seed N]``: run one scenario through
+the FMUs (built into ``--fmus`` if missing or stale) and write its run
+folder (timeseries.csv, summary.json, plots)."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from .execution import ALGORITHMS, SimulationError
+from .scenario import INTERPRETATIONS, ScenarioError, load_scenario, params_from_options
+from .system import SsdError
+
+
+def add_arguments(p):
+    p.add_argument("scenario", help="case1 | case2 | case3 | PATH.toml")
+    p.add_argument("--out", type=Path, default=None, help="run folder (default results/<scenario>)")
+    p.add_argument("--stop-time", type=float, default=None, help="simulate only up to T s (default: the scenario's duration)")
+    p.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel", help="co-simulation algorithm")
+    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--interpretation", choices=INTERPRETATIONS, default=None,
+                   help="Table 1 sea state: froude (scaled to 1:30) or unscaled (default: the scenario's)")
+    p.add_argument("--system", default=None, help="a .ssd file or a controller name (dtvsc, pid)")
+    p.add_argument("--fmus", type=Path, default=None, help="folder with built FMUs, used as they are (default build/fmus, rebuilt when stale)")
+    p.add_argument("--param", action="append", default=[], metavar="COMP.VAR=VALUE",
+                   help="FMI parameter override, repeatable (e.g. plant.thr.slew=10)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--seeds", type=int, default=1,
+                   help="also run seeds s..s+N-1 and print the ISE spread (master/seeds.py; default 1)")
+
+
+def main(args) -> int:
+    from .runner import DEFAULT_FMU_DIR, ensure_built, run_scenario
+
+    try:
+        sc = load_scenario(args.scenario)
+        sc = sc.with_overrides(parameters=params_from_options(args.param))
+    except (ScenarioError, ValueError) as e:
+        print(f"dpcosim run: scenario refused: {e}", file=sys.stderr)
+        return 2
+    out = args.out or Path("results") / sc.name
+    fmu_dir = ensure_built(args.fmus or DEFAULT_FMU_DIR, quiet=args.quiet, rebuild_stale=args.fmus is None)
+    try:
+        s = run_scenario(sc, out, fmu_dir=fmu_dir, system=args.system, algorithm=args.algorithm,
+                         stop_time=args.stop_time, seed=args.seed, interpretation=args.interpretation,
+                         progress=not args.quiet, plots=not args.no_plots)
+    except (ScenarioError, SsdError, ValueError) as e:
+        print(f"dpcosim run: refused: {e}", file=sys.stderr)
+        return 2
+    except SimulationError as e:
+        print(f"dpcosim run: {e}\nwhat was recorded up to t = {e.time:g} s is in {out}", file=sys.stderr)
+        return 1
+    ise = s["ise"] or {}
+    tr = s["ise_trajectory"] or {}
+    print(f"{sc.name}: {sc.description}")
+    print(f"  interpretation {s['interpretation']}, seed {s['seed']}, algorithm {s['algorithm']}, "
+          f"wall {s['wall_time_s']:.1f} s")
+    if ise:
+        print(f"  ISE vs setpoint  : n {ise['n']:.4g} m2, e {ise['e']:.4g} m2, psi {ise['psi']:.4g} deg2")
+    if tr:
+        print(f"  ISE vs trajectory: n {tr['n']:.4g} m2, e {tr['e']:.4g} m2, psi {tr['psi']:.4g} deg2")
+    if args.seeds > 1:  # issue 7: ISE spread over N seeds (master/seeds.py, docs/ROBUSTNESS.md)
+        from .seeds import format_stats, run_seeds
+
+        sp = run_seeds(sc, args.seeds, out / "seeds", fmu_dir, stop_time=args.stop_time, base_seed=s["seed"],
+                       known={s["seed"]: s["ise"]}, system=args.system, algorithm=args.algorithm,
+                       interpretation=args.interpretation)
+        (out / "seeds.json").write_text(json.dumps(sp, indent=2))
+        print("\n".join(format_stats(sc.name, sp)))
+    print(f"  run folder: {out}")
+    return 0

@@ -1,0 +1,211 @@
+"""Scheduling of the multi-rate master, with the test-only probe FMU
+(tests/fmus_testing/probe): step counts per rate, the exact Gauss-Seidel and
+Jacobi semantics (closed forms), libcosim's transfer rule, FMI failures."""
+from __future__ import annotations
+
+import csv
+import math
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from master.api import Observer
+from master.execution import Execution, SimulationError
+from master.observers import CsvRecorder
+from master.system import load_ssd, write_ssd
+from tests.fmus_testing import build_probe
+
+DT = 0.05  # s, base step of these tests
+
+
+@pytest.fixture(scope="module")
+def probe_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("probe")
+    build_probe(d)
+    return d
+
+
+def _chain(d, name, steps, conns, params=None):
+    comps = {c: "probe.fmu" for c in steps}
+    return load_ssd(write_ssd(d / f"{name}.ssd", comps, conns, step_sizes=steps, parameters=params or {}))
+
+
+class Trace(Observer):
+    """Records, at every tick, the published values of some variables."""
+
+    def __init__(self, names):
+        self.names = names
+        self.rows = []
+
+    def observe(self, sim, tick, t):
+        self.rows.append((tick, t, [sim.get(c, v) for c, v in self.names]))
+
+
+def test_each_fmu_stepped_exactly_at_its_rate(probe_dir):
+    steps = {"a": 0.05, "b": 0.1, "c": 0.15, "d": 0.25}
+    sysd = _chain(probe_dir, "rates", steps, [("a", "y", "b", "x"), ("b", "y", "c", "x"), ("c", "y", "d", "x")])
+    tr = Trace([(c, "t_last") for c in steps] + [(c, "h_last") for c in steps] + [(c, "steps") for c in steps])
+    ex = Execution(sysd)
+    ex.add_observer(tr)
+    stop = 1.5
+    res = ex.run(stop)
+    assert res.base_step == pytest.approx(0.05)
+    n_ticks = round(stop / DT)
+    assert res.ticks == n_ticks
+    for c, h in steps.items():
+        n = round(h / DT)
+        expected = math.ceil(n_ticks / n)  # steps start at ticks 0, n, 2n, ... < n_ticks
+        assert res.steps[c] == expected, c
+    # the probes' own counters agree, and every step had its own h
+    last = tr.rows[-1][2]
+    k = len(steps)
+    for i, (c, h) in enumerate(steps.items()):
+        assert last[2 * k + i] == res.steps[c]
+        assert last[k + i] == pytest.approx(h)
+
+
+def _gs_expected(k, na, a_first=True):
+    """Gauss-Seidel: b steps at tick k and sees a's latest output y = time at
+    the end of a's last completed step."""
+    if a_first:
+        return (k // na + 1) * na * DT  # a stepped at its last due tick <= k, in this tick if due
+    return (-(-k // na)) * na * DT if k > 0 else 0.0  # a not yet stepped in this tick
+
+
+def _jacobi_expected(k, na, nb):
+    """libcosim fixed-step: the connection is transferred at ticks that are
+    multiples of lcm(na, nb); then a's output is the time m*dt of that tick."""
+    L = na * nb // math.gcd(na, nb)
+    return (k // L) * L * DT
+
+
+def _run_pair(probe_dir, na, nb, algorithm, order=None, ticks=24):
+    # "z" (unconnected, every tick) pins the base step to DT whatever na, nb are
+    sysd = _chain(probe_dir, f"pair_{na}_{nb}", {"a": na * DT, "b": nb * DT, "z": DT}, [("a", "y", "b", "x")],
+                  {"a": {"time_gain": 1.0}})
+    order = order + ["z"] if order else None
+    ex = Execution(sysd, algorithm=algorithm, order=order)
+    seen = []
+
+    class Rec(Observer):
+        def observe(self, sim, tick, t):
+            # b's step that started at tick - nb just ended: its x_seen is published now
+            if tick > 0 and tick % nb == 0:
+                seen.append((tick - nb, sim.get("b", "x_seen")))
+
+    ex.add_observer(Rec())
+    ex.run(ticks * DT)
+    return seen
+
+
+@pytest.mark.parametrize("na,nb", [(1, 2), (2, 1), (1, 1), (2, 3)])
+def test_gauss_seidel_consumer_sees_outputs_of_the_same_tick(probe_dir, na, nb):
+    for k, x in _run_pair(probe_dir, na, nb, "gauss-seidel"):
+        assert x == pytest.approx(_gs_expected(k, na), abs=1e-12), k
+
+
+def test_gauss_seidel_order_is_the_documented_one(probe_dir):
+    # with b before a, b sees a's output of the previous tick: one plant step later
+    for k, x in _run_pair(probe_dir, 1, 2, "gauss-seidel", order=["b", "a"]):
+        assert x == pytest.approx(_gs_expected(k, 1, a_first=False), abs=1e-12), k
+
+
+@pytest.mark.parametrize("na,nb", [(1, 2), (2, 1), (1, 1), (2, 3), (3, 2)])
+def test_jacobi_consumer_sees_start_of_tick_values_with_libcosim_transfer_rule(probe_dir, na, nb):
+    for k, x in _run_pair(probe_dir, na, nb, "jacobi"):
+        assert x == pytest.approx(_jacobi_expected(k, na, nb), abs=1e-12), k
+
+
+def test_gauss_seidel_and_jacobi_differ_by_exactly_one_producer_step(probe_dir):
+    """The documented difference for the paper's rates (plant 1 tick, consumer
+    2 ticks): Jacobi sees the producer's output one producer step (0.05 s) older."""
+    gs = _run_pair(probe_dir, 1, 2, "gauss-seidel")
+    ja = _run_pair(probe_dir, 1, 2, "jacobi")
+    assert [k for k, _ in gs] == [k for k, _ in ja]
+    for (k, xg), (_, xj) in zip(gs, ja):
+        assert xg - xj == pytest.approx(DT, abs=1e-12)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(na=st.integers(1, 4), nb=st.integers(1, 4))
+def test_property_both_algorithms_match_their_closed_forms(probe_dir, na, nb):
+    for k, x in _run_pair(probe_dir, na, nb, "jacobi", ticks=12):
+        assert x == pytest.approx(_jacobi_expected(k, na, nb), abs=1e-12)
+    for k, x in _run_pair(probe_dir, na, nb, "gauss-seidel", ticks=12):
+        assert x == pytest.approx(_gs_expected(k, na), abs=1e-12)
+
+
+def test_integer_and_boolean_connections_and_parameters(probe_dir):
+    sysd = _chain(probe_dir, "types", {"a": 0.05, "b": 0.05},
+                  [("a", "steps", "b", "k_in"), ("a", "b_seen", "b", "b_in")])
+    ex = Execution(sysd, parameters={"a": {"b_in": True}})
+    tr = Trace([("b", "k_seen"), ("b", "b_seen"), ("a", "steps")])
+    ex.add_observer(tr)
+    ex.run(0.5)
+    tick, t, (k_seen, b_seen, a_steps) = tr.rows[-1]
+    assert a_steps == 10
+    assert k_seen == 10  # GS: b saw a's count after a's step in the same tick
+    assert b_seen is True and isinstance(k_seen, int)
+
+
+def test_parameters_refused_before_the_run(probe_dir):
+    sysd = _chain(probe_dir, "pars", {"a": 0.05}, [])
+    with pytest.raises(ValueError, match="has no variable 'nope'"):
+        Execution(sysd, parameters={"a": {"nope": 1.0}})
+    with pytest.raises(ValueError, match="output"):
+        Execution(sysd, parameters={"a": {"y": 1.0}})
+    with pytest.raises(ValueError, match="unknown component"):
+        Execution(sysd, parameters={"zz": {"x": 1.0}})
+    with pytest.raises(ValueError, match="whole number of base steps"):
+        Execution(sysd, step_sizes={"a": 0.05}).run(0.125)
+
+
+def test_failing_fmu_stops_the_run_with_name_time_and_log_and_keeps_the_record(probe_dir, tmp_path):
+    sysd = _chain(probe_dir, "fail", {"a": 0.05, "b": 0.1}, [("a", "y", "b", "x")],
+                  {"a": {"time_gain": 1.0}, "b": {"fail_at": 0.3}})
+    ex = Execution(sysd)
+    rec = CsvRecorder(tmp_path / "ts.csv", columns=[("a", "y"), ("b", "x_seen")])
+    ex.add_observer(rec)
+    with pytest.raises(SimulationError) as ei:
+        ex.run(1.0)
+    e = ei.value
+    assert e.component == "b"
+    assert e.time == pytest.approx(0.3)
+    assert any("probe failure injected at t=0.3" in m for m in e.log)
+    assert "b" in str(e) and "0.3" in str(e)
+    assert e.result is not None and e.result.steps["b"] == 3
+    rows = list(csv.reader(open(tmp_path / "ts.csv")))
+    assert rows[0] == ["time", "a.y", "b.x_seen"]
+    times = [float(r[0]) for r in rows[1:]]
+    assert times[0] == 0.0 and times[-1] == pytest.approx(0.3)  # everything up to the failure, flushed
+    assert all(len(r) == 3 for r in rows)
+
+
+def test_sim_access_get_set_is_due(probe_dir):
+    sysd = _chain(probe_dir, "access", {"a": 0.05, "b": 0.1}, [("a", "y", "b", "x")])
+    ex = Execution(sysd)
+    got = []
+
+    class M:
+        def start(self, sim, t0):
+            pass
+
+        def manipulate(self, sim, tick, t):
+            if tick == 4:
+                sim.set("a", "x", 7.5)
+
+        def stop(self, sim, t, err):
+            pass
+
+    class O(Observer):
+        def observe(self, sim, tick, t):
+            got.append((tick, sim.is_due("b", tick), sim.get("a", "x"), sim.get("a", "y")))
+
+    ex.add_manipulator(M())
+    ex.add_observer(O())
+    ex.run(0.4)
+    assert [g[1] for g in got[:5]] == [True, False, True, False, True]
+    by_tick = {g[0]: g for g in got}
+    assert by_tick[4][2] == 0.0 and by_tick[5][2] == 7.5  # input set before tick 4, read back
+    assert by_tick[5][3] == 7.5  # a stepped at tick 4 with x = 7.5 (time_gain 0)
