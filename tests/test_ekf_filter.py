@@ -136,3 +136,27 @@ def test_single_5m_outlier_is_rejected_counted_and_leaves_the_estimate_untouched
     assert fa.pos_updates == fb.pos_updates
     np.testing.assert_array_equal(fa.x, fb.x)
     np.testing.assert_array_equal(fa.P, fb.P)
+
+
+def test_gate_lock_out_is_recovered_after_reacquire_refusals_but_an_outlier_is_not_used():
+    """A lasting 1 m shift of the position fixes (NIS ~ 1e4, far beyond the gate) is refused
+    exactly gate_reacquire times, then re-acquired, and the estimate follows the shifted fixes.
+    With re-acquisition disabled the filter is blind to position until dead reckoning has grown
+    P enough to pass the gate (here more than 10 s); if the estimate drifts faster than P grows,
+    it never recovers (seen in the unscaled-sea runs): the failure mode this guards against."""
+    import dataclasses
+
+    p = EkfParams()
+    n_after = int(round((60.0 - 30.0) / (2 * p.Ts)))  # fixes at 5 Hz from t = 30 s to the end
+    locked = run(dataclasses.replace(p, gate_reacquire=0), 60.0, seed=5, offset=(30.0, 1.0))
+    assert 5 * p.gate_reacquire < locked["filters"][0].pos_rejected <= n_after
+    r = run(p, 60.0, seed=5, offset=(30.0, 1.0))
+    f = r["filters"][0]
+    assert f.pos_rejected == p.gate_reacquire and f.reacquired == 1
+    t = r["t"]
+    w = t > 45.0  # 15 s after the shift: the estimate sits on the shifted fixes
+    shifted_err = r["eta_hat"][w, 0, 0] - (r["eta_lf"][w, 0, 0] + 1.0)
+    assert np.sqrt(np.mean(shifted_err ** 2)) < 0.02
+    # a single 5 m outlier is still refused and never re-acquired
+    o = run(p, 40.0, seed=8, outlier=(30.0, 5.0))
+    assert o["filters"][0].pos_rejected == 1 and o["filters"][0].reacquired == 0

@@ -125,10 +125,11 @@ class Truth:
 
 
 def run(p: EkfParams, duration: float, runs: int = 1, seed: int = 0, pos_every: int = 2, head_every: int = 1,
-        pos_dropout=None, outlier=None, record_every: int = 1):
+        pos_dropout=None, outlier=None, record_every: int = 1, offset=None):
     """Closed-loop run of truth + one MrEkf per realisation. Sensor rates are integer ticks of
     Ts (pos_every=2 -> 5 Hz at Ts=0.1). pos_dropout=(t0, t1): no position samples in [t0, t1).
     outlier=(t, dn): add dn (m) to the north of the position fix at t.
+    offset=(t, dn): add dn (m) to the north of every position fix from t on (a lasting datum shift).
     Returns a dict of arrays (time axis first)."""
     truth = Truth(p, runs, seed)
     filters = [MrEkf(p) for _ in range(runs)]
@@ -150,6 +151,8 @@ def run(p: EkfParams, duration: float, runs: int = 1, seed: int = 0, pos_every: 
             eta_m[:, :2] = m[:, :2]
             if outlier and abs(t - outlier[0]) < 1e-9:
                 eta_m[:, 0] += outlier[1]
+            if offset and t >= offset[0] - 1e-9:
+                eta_m[:, 0] += offset[1]
             pc += 1
         if head_new:
             eta_m[:, 2] = m[:, 2]

@@ -79,6 +79,9 @@ P0_D_DEFAULT = 0.25  # N^2 per thruster
 #: chi-square gates at false-rejection probability 1e-5: chi2.ppf(1 - 1e-5, 2) and (.., 1)
 GATE_POS_DEFAULT = 23.025850929940457
 GATE_HEAD_DEFAULT = 19.511420964666268
+#: consecutive refusals after which a sensor is re-acquired (gate lock-out recovery):
+#: 10 samples = 2 s of position at 5 Hz, 1 s of heading at 10 Hz
+GATE_REACQUIRE_DEFAULT = 10
 
 
 # ---------------------------------------------------------------------------
@@ -224,6 +227,7 @@ class EkfParams:
     p0_d: np.ndarray | float = P0_D_DEFAULT  # N^2 per thruster
     gate_pos: float = GATE_POS_DEFAULT  # chi-square threshold, 2 dof; 0 disables
     gate_head: float = GATE_HEAD_DEFAULT  # chi-square threshold, 1 dof; 0 disables
+    gate_reacquire: int = GATE_REACQUIRE_DEFAULT  # consecutive refusals before re-acquisition; 0 never
 
     def validate(self) -> "EkfParams":
         self.vessel.validate()
@@ -259,6 +263,9 @@ class EkfParams:
         for name, g in (("gate.pos", self.gate_pos), ("gate.head", self.gate_head)):
             if not (math.isfinite(g) and g >= 0):
                 raise ParameterError(f"'{name}' = {g!r}: allowed range [0, +inf) (0 disables the gate)")
+        if not (isinstance(self.gate_reacquire, (int, np.integer)) and self.gate_reacquire >= 0):
+            raise ParameterError(f"'gate.reacquire' = {self.gate_reacquire!r}: allowed range [0, +inf) samples "
+                                 "(0: never re-acquire)")
         return self
 
 
@@ -324,6 +331,9 @@ class MrEkf:
         self.head_updates = 0
         self.pos_rejected = 0
         self.head_rejected = 0
+        self.pos_consec = 0  # consecutive refusals (gate lock-out recovery)
+        self.head_consec = 0
+        self.reacquired = 0  # re-acquisitions after gate_reacquire refusals in a row
         self.innov = np.zeros(3)
         self.nis = 0.0
         self.nis_dof = 0
@@ -542,6 +552,13 @@ class MrEkf:
         """Measurement update with the channels that have a new sample (multirate delta
         functions: H_k = Delta_k H, READING-NOTES.md). Innovation gate: chi-square test per
         sensor on the *prior* S = H P H^T + R (so a grown P after a dropout widens it).
+        Gate lock-out recovery: once a sensor has been refused ``gate_reacquire``
+        times in a row, the filter, not the sensor, is presumed wrong (a lasting
+        offset, not an outlier): the prior variance of the measured states is
+        inflated by the squared innovation (P_ii += y_i^2, covariance inflation,
+        cf. Simon 2006 sec. 7.4 on fading memory / divergence) and the sample is
+        used. A single outlier is still refused; without this, an estimate that has
+        drifted beyond the gate is never corrected again.
         Joseph-form covariance update (Simon 2006, eq. 5.19), valid for any gain."""
         xl = x.tolist()
         # (9): predicted measurement eta_LF + C_w xi; heading innovation wrapped to (-pi, pi]
@@ -550,6 +567,7 @@ class MrEkf:
         S = (self.H @ PHt).tolist()
         Rd = self.Rdiag_l
         rows = []
+        inflate = []  # (state index, innovation) of re-acquired channels
         if pos_new:
             st["innov"][:2] = y[:2]
             a, bb, d = S[0][0] + Rd[0], S[0][1], S[1][1] + Rd[1]
@@ -560,8 +578,16 @@ class MrEkf:
             if self.p.gate_pos <= 0 or nis_p <= self.p.gate_pos or st["pos_updates"] == 0:
                 rows += [0, 1]
                 st["pos_updates"] += 1
+                st["pos_consec"] = 0
+            elif 0 < self.p.gate_reacquire <= st["pos_consec"]:
+                inflate = [(6, y[0]), (7, y[1])]
+                rows += [0, 1]
+                st["pos_updates"] += 1
+                st["pos_consec"] = 0
+                st["reacquired"] += 1
             else:
                 st["pos_rejected"] += 1
+                st["pos_consec"] += 1
         if head_new:
             st["innov"][2] = y[2]
             nis_h = y[2] * y[2] / (S[2][2] + Rd[2])
@@ -569,11 +595,25 @@ class MrEkf:
             if self.p.gate_head <= 0 or nis_h <= self.p.gate_head or st["head_updates"] == 0:
                 rows.append(2)
                 st["head_updates"] += 1
+                st["head_consec"] = 0
+            elif 0 < self.p.gate_reacquire <= st["head_consec"]:
+                inflate.append((8, y[2]))
+                rows.append(2)
+                st["head_updates"] += 1
+                st["head_consec"] = 0
+                st["reacquired"] += 1
             else:
                 st["head_rejected"] += 1
+                st["head_consec"] += 1
         st["nis"], st["nis_dof"] = 0.0, 0
         if not rows:
             return x, P
+        if inflate:
+            P = P.copy()
+            for j, yj in inflate:
+                P[j, j] += yj * yj
+            PHt = P @ self.Ht
+            S = (self.H @ PHt).tolist()
         Sr = [[S[i][j] + (Rd[i] if i == j else 0.0) for j in rows] for i in rows]
         Sinv = _inv_spd(Sr)
         yr = np.array([y[i] for i in rows])
@@ -631,7 +671,8 @@ class MrEkf:
                     P[j, j] = self.p.p0_d[i]
         st = dict(innov=self.innov.copy(), nis_pos=self.nis_pos, nis_head=self.nis_head,
                   pos_updates=self.pos_updates, head_updates=self.head_updates,
-                  pos_rejected=self.pos_rejected, head_rejected=self.head_rejected)
+                  pos_rejected=self.pos_rejected, head_rejected=self.head_rejected,
+                  pos_consec=self.pos_consec, head_consec=self.head_consec, reacquired=self.reacquired)
         pos_new = int(pos_count) != self.last_pos_count
         head_new = int(head_count) != self.last_head_count
         if pos_new or head_new:
@@ -663,6 +704,7 @@ class MrEkf:
         self.nis_pos, self.nis_head = st["nis_pos"], st["nis_head"]
         self.pos_updates, self.head_updates = st["pos_updates"], st["head_updates"]
         self.pos_rejected, self.head_rejected = st["pos_rejected"], st["head_rejected"]
+        self.pos_consec, self.head_consec, self.reacquired = st["pos_consec"], st["head_consec"], st["reacquired"]
 
     # -- views ---------------------------------------------------------------
     @property

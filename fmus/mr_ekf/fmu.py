@@ -116,6 +116,11 @@ class MrEkfFmu(FmuAdapter):
         v.append(_par("gate.head", E.GATE_HEAD_DEFAULT, "1",
                       "chi-square gate on a heading sample's NIS (1 dof); default chi2 quantile at 1e-5; 0 disables",
                       0.0))
+        v.append(_par("gate.reacquire", E.GATE_REACQUIRE_DEFAULT, "1",
+                      "gate lock-out recovery: after this many consecutive refusals of one sensor the "
+                      "filter presumes itself wrong, inflates the prior variance by the squared innovation "
+                      "and uses the sample (a single outlier is still refused); 0 never re-acquires",
+                      0, None, typ="Integer"))
         v += _wave_id_params()  # issue 10: in-loop wave identification
         # ---------------- outputs
         for k, d in enumerate(_DOF):
@@ -143,6 +148,7 @@ class MrEkfFmu(FmuAdapter):
         v.append(_out("head.updates", "1", "heading measurement updates done", "Integer"))
         v.append(_out("pos.rejected", "1", "position fixes refused by the innovation gate", "Integer"))
         v.append(_out("head.rejected", "1", "heading samples refused by the innovation gate", "Integer"))
+        v.append(_out("gate.reacquired", "1", "re-acquisitions after gate.reacquire consecutive refusals", "Integer"))
         v += _wave_id_outputs()  # issue 10
         return v
 
@@ -172,6 +178,7 @@ class MrEkfFmu(FmuAdapter):
             p0_d=g([f"P0.d[{i}]" for i in range(1, nt + 1)]),
             gate_pos=float(p["gate.pos"]),
             gate_head=float(p["gate.head"]),
+            gate_reacquire=int(p["gate.reacquire"]),
         )
 
     def create_model(self, params: dict[str, Any]) -> None:
@@ -191,7 +198,7 @@ class MrEkfFmu(FmuAdapter):
             x[6:9].tolist() + x[m.i_nu:].tolist() + x[[1, 3, 5]].tolist() + x[9:12].tolist() + d
             + m.innov.tolist() + [m.nis, m.nis_dof, m.nis_pos, m.nis_head, float(diag.sum())]
             + diag[6:9].tolist() + diag[m.i_nu:].tolist()
-            + [m.pos_updates, m.head_updates, m.pos_rejected, m.head_rejected]
+            + [m.pos_updates, m.head_updates, m.pos_rejected, m.head_rejected, m.reacquired]
             + _wave_id_values(self.wave_id, m)
         )
 
