@@ -58,8 +58,9 @@ def test_pid_ssd_differs_from_the_paper_ssd_only_in_the_controller_fmu(sysdir):
 @pytest.mark.parametrize("case", [
     "case1",
     pytest.param("case2", marks=pytest.mark.xfail(
-        strict=False, reason="mr_ekf loses lock in Case 2 today (every position fix rejected by the gate from ~20 s); "
-                             "dtvsc runs off the same way: a filter issue (issue 3), not the swap")),
+        strict=False, reason="Case 2 (moderate sea): the PID holds n and e (0.085 m, 0.135 m max in 200 s, "
+                             "measured 04:59 UTC) but its heading excursion reaches 8.6 deg, beyond the 3 deg "
+                             "bound: PID heading gains are not tuned for this sea (not a swap problem)")),
 ])
 def test_pid_holds_position_in_the_paper_cases(sysdir, tmp_path, case):
     s = run_scenario(case, tmp_path / case, fmu_dir=sysdir, system="pid", stop_time=200.0, plots=False)
