@@ -57,8 +57,10 @@ import collections
 import ctypes
 import math
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -252,6 +254,28 @@ class _Slave:
         typ, vr, val = self._single(var)
         val[0] = _cast(typ, value)
         self.check(self._set[typ](self.fmu.component, vr, 1, val), f"fmi2Set{typ}({var}={value!r})", t)
+
+
+def _defer_signals(restore: dict) -> list:
+    """Issue 7: turn SIGINT/SIGTERM during a run into a flag that :meth:`Execution.run`
+    checks at each tick boundary (then it stops like a failing FMU: observers flushed,
+    summary written). A KeyboardInterrupt raised while an FMU's own Python code runs
+    (pythonfmu) left the instance unusable and fmi2Terminate segfaulted, losing
+    summary.json. Main thread only; an ignored signal stays ignored. The previous
+    handlers go into ``restore``."""
+    flag: list = []
+    if threading.current_thread() is not threading.main_thread():
+        return flag
+    for sg in (signal.SIGINT, signal.SIGTERM):
+        try:
+            old = signal.getsignal(sg)
+            if old is signal.SIG_IGN or old is None:
+                continue
+            signal.signal(sg, lambda num, frame: flag.append(num))
+            restore[sg] = old
+        except (ValueError, OSError):  # pragma: no cover - not settable here
+            pass
+    return flag
 
 
 def _py(typ: str, x):
@@ -556,6 +580,7 @@ class Execution:
         wall0 = time.perf_counter()
         error: BaseException | None = None
         t0 = self.t0
+        restore: dict = {}
         try:
             self._instantiate()
             order = [self._slaves[c] for c in self.order]
@@ -576,9 +601,12 @@ class Execution:
             obs = self.observers
             if pacer is not None:
                 pacer.start()
+            stop_sig = _defer_signals(restore)  # issue 7: Ctrl-C/SIGTERM stop between ticks
             for k in range(n_ticks):
                 t = t0 + k * dt
                 self.tick, self.time = k, t
+                if stop_sig:
+                    raise KeyboardInterrupt(f"stopped by signal {stop_sig[0]} at t = {t:g} s")
                 for m in manips:
                     m.manipulate(self, k, t)
                 if pacer is not None:
@@ -608,6 +636,8 @@ class Execution:
                     o.observe(self, k + 1, self.time)
         except BaseException as e:  # noqa: BLE001 - recorded, observers told, re-raised
             error = e
+        for sg, h in restore.items():
+            signal.signal(sg, h)
         wall = time.perf_counter() - wall0
         res = RunResult(algorithm=self.algorithm, base_step=dt, step_sizes=dict(self.step_sizes), start_time=t0,
                         stop_time=float(stop_time), end_time=self.time, ticks=self.tick,
