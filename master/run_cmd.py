@@ -25,6 +25,13 @@ def add_arguments(p):
     p.add_argument("--fmus", type=Path, default=None, help="folder with built FMUs, used as they are (default build/fmus, rebuilt when stale)")
     p.add_argument("--param", action="append", default=[], metavar="COMP.VAR=VALUE",
                    help="FMI parameter override, repeatable (e.g. plant.thr.slew=10)")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the run to the wall clock (monotonic, drift-free; overruns and jitter go into "
+                        "summary.json under 'realtime'); without it the run goes as fast as it can")
+    p.add_argument("--rtf", type=float, default=1.0,
+                   help="with --realtime: simulated seconds per wall-clock second (default 1)")
+    p.add_argument("--priority", default=None, choices=["fifo", "nice"],
+                   help="with --realtime: ask for SCHED_FIFO or a lower nice value (better jitter, may be refused)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--seeds", type=int, default=1,
@@ -42,10 +49,22 @@ def main(args) -> int:
         return 2
     out = args.out or Path("results") / sc.name
     fmu_dir = ensure_built(args.fmus or DEFAULT_FMU_DIR, quiet=args.quiet, rebuild_stale=args.fmus is None)
+    pacer = None
+    if args.realtime:
+        from .realtime import RealTimePacer
+
+        try:
+            pacer = RealTimePacer(rtf=args.rtf, priority=args.priority)
+        except ValueError as e:
+            print(f"dpcosim run: --rtf refused: {e}", file=sys.stderr)
+            return 2
+    elif args.rtf != 1.0 or args.priority:
+        print("dpcosim run: --rtf and --priority need --realtime", file=sys.stderr)
+        return 2
     try:
         s = run_scenario(sc, out, fmu_dir=fmu_dir, system=args.system, algorithm=args.algorithm,
                          stop_time=args.stop_time, seed=args.seed, interpretation=args.interpretation,
-                         progress=not args.quiet, plots=not args.no_plots)
+                         progress=not args.quiet, plots=not args.no_plots, pacer=pacer)
     except (ScenarioError, SsdError, ValueError) as e:
         print(f"dpcosim run: refused: {e}", file=sys.stderr)
         return 2
@@ -69,5 +88,9 @@ def main(args) -> int:
                        interpretation=args.interpretation)
         (out / "seeds.json").write_text(json.dumps(sp, indent=2))
         print("\n".join(format_stats(sc.name, sp)))
+    rt = s.get("realtime")
+    if rt:
+        print("  real time: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                                           for k, v in rt.items() if not isinstance(v, (dict, list))))
     print(f"  run folder: {out}")
     return 0
