@@ -148,6 +148,14 @@ class FmuAdapter(Fmi2Slave):
                 "outputs": [i for i, v in enumerate(decl) if v.causality == "output"],
                 "params": [i for i, v in enumerate(decl) if v.causality == "parameter"],
                 "types": [v.type for v in decl],
+                # issue 8 fast path of set_real: valueReference -> (lo, hi) of the Real *inputs*
+                # (finite stand-ins for open bounds, so inf/NaN fall through to the checked path)
+                "real_in_rng": {i: (-1.7e308 if v.min is None else float(v.min),
+                                    1.7e308 if v.max is None else float(v.max))
+                                for i, v in enumerate(decl) if v.causality == "input" and v.type == "Real"},
+                # issue 8: type -> the value references of that type (a C-level subset test in _bad_fast)
+                "vr_by_type": {t: frozenset(i for i, v in enumerate(decl) if v.type == t)
+                               for t in {v.type for v in decl}},
             }
             setattr(cls, "_dpc_layout", lay)
         return lay
@@ -164,6 +172,8 @@ class FmuAdapter(Fmi2Slave):
         self._out_vrs: list[int] = lay["outputs"]
         self._par_vrs: list[int] = lay["params"]
         self._types: list[str] = lay["types"]
+        self._real_in_rng: dict[int, tuple[float, float]] = lay["real_in_rng"]
+        self._vr_by_type: dict[str, frozenset] = lay["vr_by_type"]
         self._v: list[Any] = [v.start for v in self._vars]
         self._bad: dict[int, str] = {}
         self._phase = _INSTANTIATED
@@ -284,13 +294,12 @@ class FmuAdapter(Fmi2Slave):
             return [default for _ in vrs]
 
     def _bad_fast(self, vrs, typ) -> bool:
-        """Cheap check: does any value reference not name a ``typ`` variable?"""
-        types = self._types
-        n = len(types)
-        for i in vrs:
-            if i < 0 or i >= n or types[i] != typ:
-                return True
-        return False
+        """Cheap check: does any value reference not name a ``typ`` variable?
+        (issue 8: one frozenset subset test instead of a Python loop; same answer)"""
+        try:
+            return not self._vr_by_type.get(typ, frozenset()).issuperset(vrs)
+        except TypeError:  # unhashable value reference: let the slow path name it
+            return True
 
     def _get_slow(self, vrs, typ, op, conv, default):
         bad = self._bad_vrs(vrs, typ, op)
@@ -349,6 +358,27 @@ class FmuAdapter(Fmi2Slave):
             self._v[vr] = val
 
     def set_real(self, vrs, values):
+        # issue 8 fast path (a host's per-step batch of Real inputs): when every value
+        # reference is a Real input, every value is within its range (so finite) and no
+        # bad value is pending, the checked path would only store float(value); do that.
+        # Anything else (parameters, out-of-range, NaN/inf, unknown vr, pending errors)
+        # takes the checked path below, with its logging, unchanged.
+        if not self._bad:
+            try:
+                rng = self._real_in_rng
+                vals = [float(x) for x in values]
+                if len(vals) == len(vrs):
+                    for vr, x in zip(vrs, vals):
+                        lo, hi = rng[vr]
+                        if not lo <= x <= hi:
+                            break
+                    else:
+                        v = self._v
+                        for vr, x in zip(vrs, vals):
+                            v[vr] = x
+                        return
+            except (KeyError, TypeError, ValueError):
+                pass
         self._set(vrs, values, "Real", "fmi2SetReal")
 
     def set_integer(self, vrs, values):
