@@ -5,7 +5,17 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# Single-threaded BLAS for every dpcosim command, set before numpy is imported:
+# (1) reproducibility: OpenBLAS results differ in the last bits with the thread
+#     count, so a run must not depend on how many threads a machine offers;
+# (2) speed: the models' matrices are tiny, and threaded OpenBLAS made them
+#     6-12x slower on a loaded 2-core machine (docs/PERFORMANCE.md).
+# A value the user exported is respected.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 # command -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {

@@ -1,7 +1,14 @@
 """Shared fixtures. FMUs are built once per test session into a temp folder."""
 from __future__ import annotations
 
-import importlib.util
+import os
+
+# Same BLAS configuration as the dpcosim CLI (master/cli.py), set before numpy is
+# imported, so in-process runs and the subprocesses tests start agree bit for bit.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import importlib.util  # noqa: E402
 
 import pytest
 
