@@ -197,6 +197,20 @@ def _pretty(root: ET.Element) -> bytes:
     return minidom.parseString(ET.tostring(root, "utf-8")).toprettyxml(indent="  ", encoding="UTF-8")
 
 
+def _system_defaults(components, connections, step_sizes, parameters, base_step):
+    """Defaults shared by the .ssd and OspSystemStructure.xml writers: the paper's
+    connections, each component's step (paper default, else 0.1 s), and the base
+    step as the gcd of the step sizes."""
+    connections = paper_connections() if connections is None else list(connections)
+    step_sizes = dict(step_sizes or {})
+    parameters = parameters or {}
+    for c in components:
+        step_sizes.setdefault(c, PAPER_STEP_SIZES.get(c, 0.1))
+    if base_step is None:
+        base_step = base_step_of(step_sizes[c] for c in components)
+    return connections, step_sizes, parameters, base_step
+
+
 def write_ssd(
     path: Path | str,
     components: dict[str, str],
@@ -214,13 +228,8 @@ def write_ssd(
     files exist (else from the naming scheme of docs/INTERFACES.md). The
     base step defaults to the gcd of the step sizes."""
     path = Path(path)
-    connections = paper_connections() if connections is None else list(connections)
-    step_sizes = dict(step_sizes or {})
-    parameters = parameters or {}
-    for c in components:
-        step_sizes.setdefault(c, PAPER_STEP_SIZES.get(c, 0.1))
-    if base_step is None:
-        base_step = base_step_of(step_sizes[c] for c in components)
+    connections, step_sizes, parameters, base_step = _system_defaults(
+        components, connections, step_sizes, parameters, base_step)
     for pre in ("ssd", "ssc", "ssv", "osp"):
         ET.register_namespace(pre, NS[pre])
 
@@ -294,13 +303,8 @@ def write_osp_config(
 ) -> Path:
     """Write libcosim's ``OspSystemStructure.xml`` for the same system."""
     path = Path(path)
-    connections = paper_connections() if connections is None else list(connections)
-    step_sizes = dict(step_sizes or {})
-    parameters = parameters or {}
-    for c in components:
-        step_sizes.setdefault(c, PAPER_STEP_SIZES.get(c, 0.1))
-    if base_step is None:
-        base_step = base_step_of(step_sizes[c] for c in components)
+    connections, step_sizes, parameters, base_step = _system_defaults(
+        components, connections, step_sizes, parameters, base_step)
     ET.register_namespace("", OSP_CONFIG_NS)
 
     def q(tag):
