@@ -481,6 +481,24 @@ class Execution:
         return list(self._slaves[component].log) if component in self._slaves else []
 
     # ------------------------------------------------------------ setup
+    def _wire_connections(self) -> None:
+        """Batch the connections per (producer, consumer, type) into index arrays
+        and give each group its transfer period: the lcm of the two step counts
+        (libcosim's fixed-step rule). Needs ``self._slaves`` filled; any slave
+        class with add_output/add_input/build_arrays works (see inprocess.py)."""
+        groups: dict[tuple[str, str, str], list[tuple[int, int]]] = {}
+        for con in self.system.connections:
+            src, dst = self._slaves[con.src], self._slaves[con.dst]
+            si = src.add_output(con.src_var, con.type)
+            di = dst.add_input(con.dst_var, con.type)
+            groups.setdefault((con.src, con.dst, con.type), []).append((si, di))
+        for s in self._slaves.values():
+            s.build_arrays()
+        for (a, b, typ), pairs in groups.items():
+            src, dst = self._slaves[a], self._slaves[b]
+            lcm = src.n * dst.n // math.gcd(src.n, dst.n)
+            dst.incoming.append((src, typ, np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]), lcm))
+
     def _instantiate(self) -> None:
         from fmpy import extract
 
@@ -493,20 +511,7 @@ class Execution:
             if p not in unz:
                 unz[p] = extract(str(p), unzipdir=str(Path(self._tmp) / f"{len(unz)}_{p.stem}"))
             self._slaves[c] = _Slave(c, comp, unz[p], self.ticks_per_step[c], self.step_sizes[c])
-        # connections
-        groups: dict[tuple[str, str, str], list[tuple[int, int]]] = {}
-        for con in self.system.connections:
-            src, dst = self._slaves[con.src], self._slaves[con.dst]
-            typ = con.type
-            si = src.add_output(con.src_var, typ)
-            di = dst.add_input(con.dst_var, typ)
-            groups.setdefault((con.src, con.dst, typ), []).append((si, di))
-        for s in self._slaves.values():
-            s.build_arrays()
-        for (a, b, typ), pairs in groups.items():
-            src, dst = self._slaves[a], self._slaves[b]
-            lcm = src.n * dst.n // math.gcd(src.n, dst.n)
-            dst.incoming.append((src, typ, np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]), lcm))
+        self._wire_connections()
         t0 = self.t0
         for c in self.order:
             s = self._slaves[c]

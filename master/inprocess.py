@@ -50,11 +50,9 @@ from __future__ import annotations
 
 import collections
 import importlib
-import math
 from operator import itemgetter
 from typing import Any
 
-import numpy as np
 
 from .execution import LOG_KEEP, Execution, SimulationError, _Slave, _cast, _py
 
@@ -230,24 +228,13 @@ class InProcessExecution(Execution):
 
         return cls(load_ssd(ssd_path), algorithm=algorithm, parameters=parameters, **kw)
 
-    # The connection set-up below mirrors Execution._instantiate (same
-    # grouping, same lcm transfer ticks); only the slaves differ.
+    # Only the slaves differ from Execution._instantiate; the connections are
+    # wired by the same Execution._wire_connections.
     def _instantiate(self) -> None:
         comps = self.system.components
         for c in self.order:
             self._slaves[c] = InProcessSlave(c, comps[c], self.ticks_per_step[c], self.step_sizes[c], self.mode)
-        groups: dict[tuple[str, str, str], list[tuple[int, int]]] = {}
-        for con in self.system.connections:
-            src, dst = self._slaves[con.src], self._slaves[con.dst]
-            si = src.add_output(con.src_var, con.type)
-            di = dst.add_input(con.dst_var, con.type)
-            groups.setdefault((con.src, con.dst, con.type), []).append((si, di))
-        for s in self._slaves.values():
-            s.build_arrays()
-        for (a, b, typ), pairs in groups.items():
-            src, dst = self._slaves[a], self._slaves[b]
-            lcm = src.n * dst.n // math.gcd(src.n, dst.n)
-            dst.incoming.append((src, typ, np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]), lcm))
+        self._wire_connections()  # the same grouping and lcm transfer ticks as Execution
         t0 = self.t0
         for c in self.order:
             s = self._slaves[c]
