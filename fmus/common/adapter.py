@@ -186,13 +186,6 @@ class FmuAdapter(Fmi2Slave):
     def _err(self, msg: str) -> None:
         self.log(f"[{self.MODEL_NAME}:{self.instance_name}] {msg}", Fmi2Status.error)
 
-    def _warn(self, msg: str) -> None:
-        self.log(f"[{self.MODEL_NAME}:{self.instance_name}] {msg}", Fmi2Status.warning)
-
-    # -- access by name, for subclasses and tests
-    def value(self, name: str) -> Any:
-        return self._v[self._index[name]]
-
     # -- FMI lifecycle
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
         self._start_time = float(start_time)
