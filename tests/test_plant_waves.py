@@ -9,7 +9,8 @@ from scipy.integrate import quad
 from scipy.signal import welch
 
 from fmus.vessel_plant.model import VesselPlant
-from fmus.vessel_plant.waves import HarmonicWaves, LinearWaveModel, jonswap
+from fmus.common.errors import ParameterError
+from fmus.vessel_plant.waves import HarmonicWaves, LinearWaveModel, hull_factors, jonswap, response_spectra
 
 W0_FULL, HS_FULL, SCALE = 0.9, 1.0, 30.0
 W0_MOD, HS_MOD = W0_FULL * math.sqrt(SCALE), HS_FULL / SCALE
@@ -26,12 +27,16 @@ def test_jonswap_m0_is_hs2_over_16(gamma):
     assert m0 == pytest.approx(2.0**2 / 16, rel=0.05)
 
 
+POINT_BODY = {"rao.length": 0.0, "rao.beam": 0.0}
+
+
 def test_plant_wave_motion_peak_and_variance():
-    """eta_WF from the running plant (head/following seas, psi = 0): the spectral peak is within
-    10 % of omega0 (model scale, Froude-scaled) and the variance within 10 % of Hs^2/16, over 3 seeds."""
+    """eta_WF from the running plant, point body (head/following seas, psi = 0): the spectral peak
+    is within 10 % of omega0 (model scale, Froude-scaled) and the variance within 10 % of Hs^2/16
+    (the surface-particle displacement of Airy waves), over 3 seeds."""
     h = 0.1  # Nyquist 31 rad/s > band_hi * omega0 = 15 rad/s
     for seed in (1, 2, 3):
-        p = VesselPlant(_quiet_waves(seed=seed, dt=0.1))
+        p = VesselPlant(_quiet_waves(seed=seed, dt=0.1, **POINT_BODY))
         x = []
         for _ in range(int(600 / h)):
             p.step(h)
@@ -43,6 +48,75 @@ def test_plant_wave_motion_peak_and_variance():
         assert np.var(x) == pytest.approx(HS_MOD**2 / 16, rel=0.10), seed
         # the elevation output carries the same variance (rao.x = 1, long-wave limit)
         assert abs(p.output_dict()["eta_wf.e"]) < 1e-12 and abs(p.output_dict()["eta_wf.psi"]) < 1e-12
+
+
+@pytest.mark.parametrize("beta_deg", [0.0, 30.0, 150.0, 89.0])
+def test_hull_factors_against_quadrature_of_the_waterplane(beta_deg):
+    """(W3a)-(W3b) are the waterplane integrals of the wave pressure over an L x B box, divided
+    by their long-wave limits: checked by 2-D quadrature of
+        F = (1/LB) int int exp(-i k (x cb + y sb)) dx dy                     (real by symmetry)
+        G = int int (x sb - y cb) sin(k (x cb + y sb)) dx dy / (k cb sb LB (L^2 - B^2) / 12)."""
+    L, B = 2.27, 0.4
+    b = math.radians(beta_deg)
+    cb, sb = math.cos(b), math.sin(b)
+    x = np.linspace(-L / 2, L / 2, 801)[:, None]
+    y = np.linspace(-B / 2, B / 2, 201)[None, :]
+    for k in (0.05, 1.0, 2.5, 4.0, 9.0):
+        ph = k * (x * cb + y * sb)
+        F_q = np.trapezoid(np.trapezoid(np.cos(ph), y[0], axis=1), x[:, 0]) / (L * B)
+        F, G = hull_factors(np.array([k]), cb, sb, L, B)
+        assert F[0] == pytest.approx(F_q, abs=2e-5), k
+        if abs(cb * sb) > 1e-3:
+            num = np.trapezoid(np.trapezoid((x * sb - y * cb) * np.sin(ph), y[0], axis=1), x[:, 0])
+            G_q = num / (k * cb * sb * L * B * (L * L - B * B) / 12.0)
+            assert G[0] == pytest.approx(G_q, abs=2e-4), k
+
+
+def test_hull_factors_limits_and_validation():
+    """Long waves and a point body give F = G = 1; the first zero of F in head seas is at the
+    wave length L (k L / 2 = pi); L <= B is refused by name."""
+    F, G = hull_factors(np.array([1e-6, 1e-3]), 0.7, 0.7, 2.27, 0.4)
+    np.testing.assert_allclose(F, 1.0, atol=1e-6)
+    np.testing.assert_allclose(G, 1.0, atol=1e-6)
+    F, G = hull_factors(np.array([0.5, 3.0, 10.0]), 0.3, 0.95, 0.0, 0.0)
+    assert np.all(F == 1.0) and np.all(G == 1.0)
+    F, _ = hull_factors(np.array([2 * math.pi / 2.27]), 1.0, 0.0, 2.27, 0.4)
+    assert abs(F[0]) < 1e-12
+    for L, B in ((0.4, 0.4), (0.3, 0.4), (0.0, 0.4)):
+        with pytest.raises(ParameterError, match="rao.length"):
+            VesselPlant({"rao.length": L, "rao.beam": B})
+
+
+def test_finite_hull_motion_matches_its_response_spectra():
+    """Default hull (CS3 waterplane): the simulated body-frame WF motion in bow-quartering seas has
+    the variance of the analytic response spectra (W3a-W3b) within 15 % per DOF (3 seeds x 600 s),
+    i.e. far below the point body's in surge and yaw; and the yaw spectrum rolls off: the fraction
+    of yaw variance above 1.5 omega0 is below 5 % (point body: over 25 %)."""
+    h, T = 0.1, 600.0
+    b = math.radians(150.0)
+    w = np.linspace(0.5 * W0_MOD, 3.0 * W0_MOD, 20001)
+    tail = w > 1.5 * W0_MOD
+    for hull, tail_bound in (({}, (0.0, 0.05)), (POINT_BODY, (0.25, 1.0))):
+        p0 = VesselPlant(_quiet_waves(**{"sea.dir": b, **hull}))
+        spectra = response_spectra(w, p0.hs, p0.w0, 3.3, b, p0.rao, *p0.hull)
+        want = [np.trapezoid(S, w) for S in spectra]
+        frac = np.trapezoid(spectra[2][tail], w[tail]) / want[2]
+        assert tail_bound[0] < frac < tail_bound[1], (hull, frac)
+        got = np.zeros(3)
+        for seed in (1, 2, 3):
+            p = VesselPlant(_quiet_waves(seed=seed, **{"sea.dir": b, **hull}))
+            x = []
+            for _ in range(int(T / h)):
+                p.step(h)
+                o = p.output_dict()
+                x.append((o["eta_wf.n"], o["eta_wf.e"], o["eta_wf.psi"]))  # psi = 0: {b} = {n}
+            got += np.var(np.array(x), axis=0) / 3
+        for j in range(3):
+            assert got[j] == pytest.approx(want[j], rel=0.15), (hull, j, got[j], want[j])
+    # the hull averages the motion down in quartering seas at lambda_wave ~ L
+    pt = response_spectra(w, p0.hs, p0.w0, 3.3, b, p0.rao, 0.0, 0.0)
+    hl = response_spectra(w, p0.hs, p0.w0, 3.3, b, p0.rao, 2.27, 0.4)
+    assert all(np.trapezoid(a, w) < 0.2 * np.trapezoid(c, w) for a, c in zip(hl, pt))
 
 
 def test_harmonic_variance_many_seeds_and_unscaled_interpretation():

@@ -55,7 +55,7 @@ from . import rng as _rng
 from .params import check_ranges, default_params
 from .sensors import Sensor
 from .thrusters import ThrusterBank
-from .waves import G, HarmonicWaves, LinearWaveModel
+from .waves import G, HarmonicWaves, LinearWaveModel, check_hull, hull_factors
 
 EPS_T = 1e-9  # s, nodes closer than this are one node
 
@@ -136,6 +136,9 @@ class VesselPlant:
             self.harm = HarmonicWaves(self.hs, self.w0, p["sea.gamma"], p["wave.n_comp"], p["wave.band_lo"],
                                       p["wave.band_hi"], self.seed)
         self.rao = (float(p["rao.x"]), float(p["rao.y"]), float(p["rao.psi"]))
+        self.hull = (float(p["rao.length"]), float(p["rao.beam"]))  # m, eqs. (W3a)-(W3b)
+        check_hull(*self.hull)
+        self._point_body = self.hull == (0.0, 0.0)
         L = float(p["L"])
         f0 = float(p["rho"]) * G * (self.harm.m0 if self.harm is not None else 0.0)  # N/m, eq. (W5)
         self._drift = (float(p["drift.cx"]) * L * f0, float(p["drift.cy"]) * L * f0, float(p["drift.cn"]) * L * L * f0)
@@ -172,14 +175,22 @@ class VesselPlant:
         (S: precomputed harmonic sums at those times)."""
         out = []
         if self.wave_mode == 1 and self.harm is not None:
-            if S is None:
-                S = self.harm.sums(times).tolist()
             rx, ry, rp = self.rao
+            hw = self.harm
+            if self._point_body:
+                if S is None:
+                    S = hw.sums(times).tolist()
+            else:  # eqs. (W3a), (W3b): every component weighted at each node's beta_r
+                cp, sp = np.cos(psis), np.sin(psis)
+                F, Gf = hull_factors(hw.k, (self._cb * cp + self._sb * sp)[:, None],
+                                     (self._sb * cp - self._cb * sp)[:, None], *self.hull)
+                sth = hw.sin_theta(times)  # (nodes, components)
+                S = (None, np.einsum("ij,ij->i", sth, F * hw.a).tolist(), np.einsum("ij,ij->i", sth, Gf * hw.ak).tolist())
             for i, psi in enumerate(psis):
                 c, s = math.cos(psi), math.sin(psi)
                 cbr = self._cb * c + self._sb * s
                 sbr = self._sb * c - self._cb * s
-                disp, slope = S[1][i], S[2][i]
+                disp, slope = S[1][i], S[2][i]  # eq. (W3), or its finite-hull weighting
                 xw, yw = rx * cbr * disp, ry * sbr * disp
                 out.append((c * xw - s * yw, s * xw + c * yw, rp * 2.0 * sbr * cbr * slope))
         elif self.wave_mode == 2:

@@ -87,6 +87,10 @@ def plant_param_vars() -> list[Var]:
         _r("rao.x", 1.0, "1", "surge RAO gain on the surface-particle displacement (1 = long-wave limit), eq. (W3)", 0.0, 10.0),
         _r("rao.y", 1.0, "1", "sway RAO gain (1 = long-wave limit), eq. (W3)", 0.0, 10.0),
         _r("rao.psi", 0.5, "1", "yaw RAO gain on the wave slope k a, times sin(2 beta_r), eq. (W3) (assumption)", 0.0, 10.0),
+        _r("rao.length", CS3_LENGTH, "m", "waterplane length over which each wave component is averaged, "
+           "eqs. (W3a)-(W3b) (paper Sec. 5: 2.27 m); 0 with rao.beam = 0: point body (long-wave limit)", 0.0, 1000.0),
+        _r("rao.beam", CS3_BEAM, "m", "waterplane beam for the averaging of eqs. (W3a)-(W3b) (paper Sec. 5: 0.4 m); "
+           "must be < rao.length", 0.0, 1000.0),
     ]
     for k, s_def, u in (("n", 0.01, "m"), ("e", 0.01, "m"), ("psi", 0.01, "rad")):
         v += [

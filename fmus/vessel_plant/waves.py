@@ -23,6 +23,27 @@ Two WF models, selected by the plant parameter ``wave.mode``:
    in quartering seas (sin 2 beta_r). (x_w, y_w) is body-frame motion, rotated to {n} by
    R(psi_LF) in the plant.
 
+   Finite hull (parameters rao.length L and rao.beam B; both 0 = point body). (W3) is the
+   long-wave limit. A hull of waterplane L x B (a box, vertical sides) feels the wave
+   averaged over its waterplane: each component i is multiplied by a Froude-Krylov factor
+   (Journee & Massie 2001, Offshore Hydromechanics ch. 6, box barge; Faltinsen 1990 ch. 3,
+   long-wave / slender-body approximation: the added-mass and diffraction force follow the
+   same averaged fluid acceleration as the Froude-Krylov force):
+       x_w, y_w:  a_i -> a_i F_i,    F_i = sinc(u_i) sinc(v_i)                               (W3a)
+       psi_w:     a_i k_i -> a_i k_i G_i,
+                  G_i = [L^2 g(u_i) sinc(v_i) - B^2 sinc(u_i) g(v_i)] / (L^2 - B^2)          (W3b)
+   u_i = k_i L cos(beta_r) / 2,  v_i = k_i B sin(beta_r) / 2,  sinc(u) = sin(u)/u,
+   g(u) = 3 (sin u - u cos u) / u^3 (g -> 1 - u^2/10 for u -> 0).
+   Derivation: the pressure of component i is p ~ exp(-i k (x cos beta_r + y sin beta_r)) on
+   the waterplane; the horizontal force is -int grad p dV and the yaw moment
+   -int (x dp/dy - y dp/dx) dV. int_{-l/2}^{l/2} exp(-i kappa x) dx = l sinc(kappa l/2) and
+   int x exp(-i kappa x) dx = -i (l^3 kappa / 12) g(kappa l/2); dividing by the long-wave
+   limits (kappa -> 0) gives F and G (checked against quadrature in tests/test_plant_waves.py).
+   F and G are 1 in waves much longer than the hull and cancel near lambda_wave = L cos(beta_r)
+   (F) or 0.7 L cos(beta_r) (G), so yaw, driven by the slope omega^2 a_i, has a response
+   spectrum omega^4 S G^2 that rolls off like a real yaw RAO instead of the omega^-1 tail of a
+   point body. CS3 RAOs are not published; the box is the simplest hull with CS3's L and B.
+
 2. The paper's linear model (4) (Fossen 2011 Sec. 8.2, linear wave response approximation):
    per DOF i in {n, e, psi}:   xi1' = xi2,  xi2' = -w0^2 xi1 - 2 lam w0 xi2 + K w,
    K = 2 lam w0 sigma, eta_WF,i = xi2 (READING-NOTES: C_w picks the 2nd state), with w
@@ -54,6 +75,7 @@ import math
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
+from ..common.errors import ParameterError
 from . import rng as _rng
 
 G = 9.81  # m/s^2
@@ -72,6 +94,64 @@ def jonswap(w, hs: float, w0: float, gamma: float = 3.3) -> np.ndarray:
     return out
 
 
+def _sinc_g(u) -> tuple[np.ndarray, np.ndarray]:
+    """(sinc u, g u) elementwise: sinc(u) = sin(u)/u and g(u) = 3 (sin u - u cos u) / u^3,
+    eq. (W3b); the series 1 - u^2/6 + u^4/120 and 1 - u^2/10 + u^4/280 for |u| < 1e-2."""
+    u = np.asarray(u, dtype=float)
+    small = np.abs(u) < 1e-2
+    us = np.where(small, 1.0, u) if small.any() else u
+    su, cu = np.sin(us), np.cos(us)
+    sinc = su / us
+    g = 3.0 * (su - us * cu) / (us * us * us)
+    if small.any():
+        u2 = u * u
+        sinc = np.where(small, 1.0 - u2 / 6.0 + u2 * u2 / 120.0, sinc)
+        g = np.where(small, 1.0 - u2 / 10.0 + u2 * u2 / 280.0, g)
+    return sinc, g
+
+
+def check_hull(length: float, beam: float) -> None:
+    """Raise ParameterError unless (rao.length, rao.beam) is a point body (0, 0) or L > B >= 0."""
+    if length == 0.0 and beam == 0.0:
+        return
+    if not (length > beam >= 0.0):
+        raise ParameterError(f"'rao.length' = {length:g} m, 'rao.beam' = {beam:g} m: need rao.length > rao.beam >= 0 "
+                             "(or both 0 for a point body); the yaw factor (W3b) divides by L^2 - B^2")
+
+
+def hull_factors(k, cos_br, sin_br, length: float, beam: float) -> tuple[np.ndarray, np.ndarray]:
+    """Froude-Krylov waterplane-averaging factors (F, G) of eqs. (W3a), (W3b).
+
+    k: wave numbers (rad/m), any shape; cos_br, sin_br: cos and sin of the relative
+    direction beta_r, broadcastable against k; length, beam in m. A point body
+    (length = beam = 0) gives F = G = 1."""
+    k = np.asarray(k, dtype=float)
+    if length == 0.0 and beam == 0.0:
+        one = np.ones(np.broadcast(k, np.asarray(cos_br)).shape)
+        return one, one
+    su, gu = _sinc_g(0.5 * length * k * cos_br)
+    sv, gv = _sinc_g(0.5 * beam * k * sin_br)
+    F = su * sv
+    G = (length**2 * gu * sv - beam**2 * su * gv) / (length**2 - beam**2)
+    return F, G
+
+
+def response_spectra(w, hs: float, w0: float, gamma: float, beta_r: float, rao=(1.0, 1.0, 0.5),
+                     length: float = 0.0, beam: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One-sided rad/s spectra of the plant's body-frame WF motion (x_w m^2 s/rad, y_w m^2 s/rad,
+    psi_w rad^2 s/rad) at relative wave direction beta_r (rad), eqs. (W2), (W3), (W3a), (W3b):
+        S_x = (rao_x cos beta_r F)^2 S,  S_y = (rao_y sin beta_r F)^2 S,
+        S_psi = (rao_psi sin 2 beta_r k G)^2 S,  k = w^2/g.
+    The plant's harmonic sum is a sample of these (on its component band only)."""
+    w = np.asarray(w, dtype=float)
+    S = jonswap(w, hs, w0, gamma)
+    k = w * w / G
+    cb, sb = math.cos(beta_r), math.sin(beta_r)
+    F, Gf = hull_factors(k, cb, sb, length, beam)
+    rx, ry, rp = rao
+    return (rx * cb * F) ** 2 * S, (ry * sb * F) ** 2 * S, (rp * 2.0 * sb * cb * k * Gf) ** 2 * S
+
+
 class HarmonicWaves:
     """N-component JONSWAP harmonic sum, eq. (W1); everything drawn from the seed."""
 
@@ -83,17 +163,16 @@ class HarmonicWaves:
         self.w = w_lo + (np.arange(n) + g.random(n)) * dw  # rad/s, stratified random frequencies
         self.phi = g.random(n) * 2.0 * math.pi  # rad
         self.a = np.sqrt(2.0 * jonswap(self.w, hs, w0, gamma) * dw)  # m, component amplitudes
-        self.ak = self.a * self.w**2 / G  # rad, slope amplitudes a_i k_i
+        self.k = self.w**2 / G  # rad/m, deep-water wave numbers
+        self.ak = self.a * self.k  # rad, slope amplitudes a_i k_i
         self.m0 = float(np.sum(self.a**2) / 2.0)  # m^2, elevation variance of the sum
         self.a2_mean = float(np.sum(self.a**2))  # m^2, <A(t)^2>
         self._cache: dict = {}
 
-    def sums(self, times) -> np.ndarray:
-        """Rows (zeta, sum a sin th, sum a k sin th) at each time (s): shape (3, len(times)).
-
-        Evaluated by angle addition, theta_i(t0 + s_k) = theta_i(t0) + omega_i s_k, t0 = times[0],
-        s_k = times[k] - t0 rounded to 1e-12 s (a phase error below 1e-10 rad): the matrices
-        cos/sin(omega_i s_k) are cached per offset pattern, which repeats every step."""
+    def _offsets(self, times):
+        """(t0, cos(omega_i s_k), sin(omega_i s_k)) with t0 = times[0], s_k = times[k] - t0 rounded
+        to 1e-12 s (a phase error below 1e-10 rad); cached per offset pattern, which repeats
+        every step."""
         t0 = float(times[0])
         key = tuple([round(float(t) - t0, 12) for t in times])
         E = self._cache.get(key)
@@ -103,7 +182,13 @@ class HarmonicWaves:
             if len(self._cache) > 8:
                 self._cache.clear()
             self._cache[key] = E
-        Ec, Es = E
+        return t0, E[0], E[1]
+
+    def sums(self, times) -> np.ndarray:
+        """Rows (zeta, sum a sin th, sum a k sin th) at each time (s): shape (3, len(times)).
+
+        Evaluated by angle addition, theta_i(t0 + s_k) = theta_i(t0) + omega_i s_k (``_offsets``)."""
+        t0, Ec, Es = self._offsets(times)
         th0 = self.w * t0 + self.phi
         c0, s0 = np.cos(th0), np.sin(th0)
         V = np.empty((self.n, 3))
@@ -116,6 +201,14 @@ class HarmonicWaves:
         W[:, 2] = self.ak * c0
         out = (Ec @ V + Es @ W).T
         return out
+
+    def sin_theta(self, times) -> np.ndarray:
+        """sin(theta_i) of every component at each time: shape (len(times), n), by the same
+        cached angle addition as ``sums`` (the finite-hull motion (W3a, W3b) weights each
+        component by a heading-dependent factor, so it needs them one by one)."""
+        t0, Ec, Es = self._offsets(times)
+        th0 = self.w * t0 + self.phi
+        return Ec * np.sin(th0) + Es * np.cos(th0)
 
 
 class LinearWaveModel:
