@@ -7,7 +7,11 @@ sqrt(30), lambda = 0.1) and for a JONSWAP sum of harmonics (gamma 3.3, Hs 1 m fu
 scale), at window lengths of 1, 2 and 3 identification intervals (219 s each, 20 min
 full scale): median and sd of the estimate / truth, the fraction of windows meeting
 omega0 5 %, lambda 25 %, sigma 15 % (issue 10), the fraction refused, and the
-coverage of the 95 % intervals. Then the cost of one identification (3 DOFs).
+coverage of the 95 % intervals. Then, in the loop (Case 2 conditions, plant + filter,
+``tests/test_wave_id_loop.run_case2``), per seed: the re-identified omega0 / the
+response-spectrum peak per DOF (the filter started 30 % low) and the wave-band power of
+eta_hat against the correctly tuned filter (re-identified and still mistuned, dB).
+Then the cost of one identification (3 DOFs).
 """
 from __future__ import annotations
 
@@ -46,13 +50,35 @@ def run(kind, n_win, seeds):
           f"95% CI coverage w0 {A[:, 4].mean():4.0%} lam {A[:, 5].mean():4.0%}")
 
 
+def run_loop(seeds):
+    from tests.test_wave_id_loop import band_power, run_case2
+    dofs = ("n", "e", "psi")
+    worst = np.zeros(3)
+    for seed in range(1, seeds + 1):
+        r = run_case2(seed)
+        _, _, fits, w_after = r["jumps"]
+        rec = r["rec"]
+        sel = rec[:, 0] >= r["t_id"] + 5.0
+        cells = []
+        for j, d in enumerate(dofs):
+            p_good, p_id, p_bad = (band_power(rec[sel, 1 + 3 * k + j], r["w0"]) for k in range(3))
+            ratio = w_after[j] / r["w_true"][j]
+            worst[j] = max(worst[j], abs(ratio - 1))
+            cells.append(f"{d} {'ok' if fits[d].ok else 'REFUSED'} w0 {ratio:.3f} "
+                         f"{10 * math.log10(p_id / p_good):+5.2f} dB (mistuned {10 * math.log10(p_bad / p_good):+5.2f})")
+        print(f"loop seed {seed:2d}: " + " | ".join(cells))
+    print("loop worst |w0 / peak - 1|: " + ", ".join(f"{d} {w:.3f}" for d, w in zip(dofs, worst)))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--loop-seeds", type=int, default=10, help="Case 2 in-loop runs (about 2 s each)")
     a = ap.parse_args()
     for kind in ("2nd-order", "JONSWAP"):
         for n_win in (1, 2, 3):
             run(kind, n_win, a.seeds)
+    run_loop(a.loop_seeds)
     # cost of one identification of 3 DOFs from a 219 s window (n, e at 5 Hz, psi at 10 Hz)
     y5, _ = sim_second_order(4.93, 0.1, 0.01, 5.0, WINDOW, math.pi, 0.25e-6, 1)
     y10, _ = sim_second_order(4.93, 0.1, 0.01, 10.0, WINDOW, math.pi, 0.25e-6, 2)
