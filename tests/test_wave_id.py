@@ -337,3 +337,43 @@ def test_qw_from_prediction_errors():
     y, _ = sim_second_order(w0, lam, sig, FS_POS, WINDOW, 4 * math.pi, r, 300)
     q4, _ = W.estimate_qw(W.detrend_lf(y, FS_POS, w0 / 6), FS_POS, w0, lam, sig, r)
     assert q4 / qs[0] == pytest.approx(4.0, rel=0.15)
+
+
+def _plant_record(sea_kw, seed, noise, n_comp, T):
+    """eta_m.n of the running plant at its 5 Hz position fixes: point body in head seas at
+    psi = 0, so eta_WF.n is the Airy surface-particle displacement, whose spectrum is the
+    plant's JONSWAP (W2) on its component band; drift and bias off."""
+    from fmus.vessel_plant.model import VesselPlant
+    p = VesselPlant({"seed": seed, "sea.dir": 0.0, "rao.length": 0.0, "rao.beam": 0.0, "drift.enable": False,
+                     "bias.enable": False, "pos.std": noise, "wave.n_comp": n_comp, **sea_kw})
+    xs, last = [], p.output_dict()["pos.count"]
+    while p.t < T - 1e-9:
+        p.step(0.2)
+        o = p.output_dict()
+        if o["pos.count"] != last:
+            xs.append(o["eta_m.n"])
+            last = o["pos.count"]
+    return np.array(xs)
+
+
+@pytest.mark.parametrize("sea,w0f,Hsf,noise", [JONSWAP_CASES[0], JONSWAP_CASES[2]])
+def test_wave_motion_of_the_plant(sea, w0f, Hsf, noise):
+    """Issue 10 on the plant's own synthetic wave motion (known JONSWAP Hs, omega0, gamma 3.3),
+    3-window records, 6 seeds each. With 1000 components the rule of the sum-of-harmonics test
+    holds (at least 5 of 6 meet all tolerances). With the plant's default 100 components the
+    peak is sampled by only a few components, so lambda scatters more (measured 5 of 6);
+    omega0 is still always within 5 % and the medians within all tolerances."""
+    ref = fossen_reference(Hsf / 30.0, w0f * SQ30)
+    cfg = W.IdConfig(sea_state=sea)
+    for n_comp, need in ((1000, 5), (100, 4)):
+        errs = []
+        for seed in range(6):
+            x = _plant_record({"sea.Hs": Hsf, "sea.omega0": w0f}, seed, noise, n_comp, 3 * WINDOW)
+            f = W.identify_dof(x, FS_POS, cfg)
+            assert f.ok, (n_comp, seed, f.reason)
+            e = rel(f, ref)
+            assert abs(e["omega0"]) <= TOL["omega0"], (n_comp, seed, e)
+            errs.append(e)
+        assert sum(within(e) for e in errs) >= need, (n_comp, errs)
+        med = {k: float(np.median([e[k] for e in errs])) for k in TOL}
+        assert within(med), (n_comp, med)
