@@ -242,3 +242,45 @@ def test_fmu_reidentifies_and_state_round_trip(fmu_dir):
         assert [f.get(n) for n in ("eta_hat.n", "eta_wf_hat.n", "wave_id.sigma.n", "P.trace")] == first
         assert any("wave_id" in m and "identified" in m for m in f.messages)
         f.fmu.freeFMUstate(s)
+
+
+def test_case2_through_the_master_reidentifies(system_dir, tmp_path):
+    """Issue 10's Case 2 criterion end to end: the paper system (.ssd, three FMUs, DTVSC in
+    closed loop) with the filter's omega0 set 30 % below the sea's peak and wave_id on, seeds
+    1-3, 300 s. After the first window (219 s) each DOF is either re-identified to within
+    10 % of the peak of the plant's analytic response spectrum (the vessel holds psi ~ 0, so
+    beta_r = 150 deg) or refused and kept unchanged. Yaw is accepted in every seed; surge and
+    sway in at least 5 of 6 fits (measured: sway refused in seed 3, its wave motion of about
+    1 mm std being at the level of the 1 mm fix noise). Measured omega0 / peak: surge
+    0.92-0.94, sway 0.94, yaw 0.98-0.99. Heading noise is the plant's default 0.2 deg."""
+    from master.runner import run_scenario
+    from master.scenario import load_scenario
+    sc = load_scenario("case2")
+    w_start = 0.7 * sc.model_omega0()
+    plant = sc.fmu_parameters()["plant"]
+    truth = plant_reference(plant_mod.VesselPlant({k: plant[k] for k in ("sea.Hs", "sea.omega0", "sea.dir")}))
+    ekf = {"wave_id.enabled": True, "wave_id.sea_state": 2, "R.n": POS_STD ** 2, "R.e": POS_STD ** 2}
+    ekf.update({f"wave.omega0.{k}": w_start for k in ("n", "e", "psi")})
+    accepted = {"n": 0, "e": 0, "psi": 0}
+    for seed in (1, 2, 3):
+        out = tmp_path / f"case2_{seed}"
+        s = run_scenario(sc, out, fmu_dir=system_dir, stop_time=300.0, plots=False, seed=seed,
+                         parameters={"ekf": ekf, "plant": {"pos.std": POS_STD}})
+        assert s["error"] is None
+        with open(out / "timeseries.csv") as fh:
+            head = fh.readline().strip().split(",")
+            rows = np.loadtxt(fh, delimiter=",", ndmin=2)
+        col = {k: i for i, k in enumerate(head)}
+        runs = rows[:, col["ekf.wave_id.runs"]]
+        assert runs[-1] == 1 and rows[int(np.argmax(runs >= 1)), 0] == pytest.approx(W.INTERVAL_DEFAULT, abs=0.2)
+        assert np.max(np.abs(rows[:, col["plant.eta_lf.psi"]])) < math.radians(10)  # beta_r stays ~150 deg
+        n_upd = 0
+        for j, d in enumerate(("n", "e", "psi")):
+            w_id = rows[-1, col[f"ekf.wave_id.omega0.{d}"]]
+            if abs(w_id / w_start - 1) > 1e-6:  # the CSV holds 9 significant digits
+                n_upd += 1
+                accepted[d] += 1
+                assert abs(w_id / truth[j][0] - 1) <= 0.10, (seed, d, w_id, truth[j][0])
+        assert rows[-1, col["ekf.wave_id.updates"]] == n_upd
+        assert rows[-1, col["ekf.wave_id.refusals"]] == 3 - n_upd
+    assert accepted["psi"] == 3 and accepted["n"] + accepted["e"] >= 5, accepted
