@@ -53,7 +53,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     n = int(round(a.t_end / a.h))
     cases = {
-        "default (nonlinear, JONSWAP 100 comp., slow drift)": {},
+        "default (nonlinear, JONSWAP 100 comp., finite hull W3a-W3b, slow drift)": {},
+        "same, point body (rao.length = rao.beam = 0)": {"rao.length": 0.0, "rao.beam": 0.0},
         "linear wave mode (4) + bias": {"wave.mode": 2, "bias.enable": True},
         "linear, no environment": {"nonlinear": False, "wave.mode": 0, "drift.enable": False},
     }

@@ -95,15 +95,17 @@ def jonswap(w, hs: float, w0: float, gamma: float = 3.3) -> np.ndarray:
 
 
 def _sinc_g(u) -> tuple[np.ndarray, np.ndarray]:
-    """(sinc u, g u) elementwise: sinc(u) = sin(u)/u and g(u) = 3 (sin u - u cos u) / u^3,
-    eq. (W3b); the series 1 - u^2/6 + u^4/120 and 1 - u^2/10 + u^4/280 for |u| < 1e-2."""
+    """(sinc u, g u) elementwise: sinc(u) = sin(u)/u and g(u) = 3 (sin u - u cos u) / u^3
+    = 3 (sinc u - cos u) / u^2, eq. (W3b); the series 1 - u^2/6 + u^4/120 and
+    1 - u^2/10 + u^4/280 for |u| < 1e-2 (where the closed forms cancel)."""
     u = np.asarray(u, dtype=float)
     small = np.abs(u) < 1e-2
-    us = np.where(small, 1.0, u) if small.any() else u
-    su, cu = np.sin(us), np.cos(us)
-    sinc = su / us
-    g = 3.0 * (su - us * cu) / (us * us * us)
-    if small.any():
+    any_small = bool(small.any())
+    us = np.where(small, 1.0, u) if any_small else u
+    inv = 1.0 / us
+    sinc = np.sin(us) * inv
+    g = 3.0 * (sinc - np.cos(us)) * inv * inv
+    if any_small:
         u2 = u * u
         sinc = np.where(small, 1.0 - u2 / 6.0 + u2 * u2 / 120.0, sinc)
         g = np.where(small, 1.0 - u2 / 10.0 + u2 * u2 / 280.0, g)
@@ -129,8 +131,9 @@ def hull_factors(k, cos_br, sin_br, length: float, beam: float) -> tuple[np.ndar
     if length == 0.0 and beam == 0.0:
         one = np.ones(np.broadcast(k, np.asarray(cos_br)).shape)
         return one, one
-    su, gu = _sinc_g(0.5 * length * k * cos_br)
-    sv, gv = _sinc_g(0.5 * beam * k * sin_br)
+    u = 0.5 * length * k * cos_br
+    sg, gg = _sinc_g(np.stack(np.broadcast_arrays(u, 0.5 * beam * k * sin_br)))  # u and v in one pass
+    su, sv, gu, gv = sg[0], sg[1], gg[0], gg[1]
     F = su * sv
     G = (length**2 * gu * sv - beam**2 * su * gv) / (length**2 - beam**2)
     return F, G
