@@ -480,6 +480,10 @@ class Execution:
     def log_messages(self, component: str) -> list[str]:
         return list(self._slaves[component].log) if component in self._slaves else []
 
+    def all_log_messages(self) -> dict[str, list[str]]:
+        """The last LOG_KEEP messages each FMU sent to the logger callback, per component."""
+        return {name: list(getattr(sl, "log", ())) for name, sl in self._slaves.items()}
+
     # ------------------------------------------------------------ setup
     def _wire_connections(self) -> None:
         """Batch the connections per (producer, consumer, type) into index arrays

@@ -163,6 +163,15 @@ def run_scenario(scenario: Scenario | str | Path, out_dir: Path | str, fmu_dir: 
         summary["run"] = result.to_dict()
         if result.realtime is not None:
             summary["realtime"] = result.realtime
+    logs = ex.all_log_messages() if hasattr(ex, "all_log_messages") else {}
+    if any(logs.values()):
+        # what the FMUs logged (identifications, refused fits, gate re-acquisitions, warnings):
+        # the last messages of each, one file per run
+        with open(out / "fmu_log.txt", "w") as fh:
+            for comp, msgs in logs.items():
+                for m in msgs:
+                    fh.write(f"{comp}: {m}\n")
+    summary["fmu_log_lines"] = {comp: len(msgs) for comp, msgs in logs.items()}
     summary["error"] = None if err is None else str(err)
     if isinstance(err, SimulationError):
         summary["error_detail"] = {"component": err.component, "time": err.time, "what": err.what, "log": err.log}

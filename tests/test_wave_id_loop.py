@@ -283,4 +283,7 @@ def test_case2_through_the_master_reidentifies(system_dir, tmp_path):
                 assert abs(w_id / truth[j][0] - 1) <= 0.10, (seed, d, w_id, truth[j][0])
         assert rows[-1, col["ekf.wave_id.updates"]] == n_upd
         assert rows[-1, col["ekf.wave_id.refusals"]] == 3 - n_upd
+        # the run folder keeps what the filter said about each DOF
+        log = (out / "fmu_log.txt").read_text()
+        assert log.count("wave model") == 3 and "wave model psi identified" in log, log
     assert accepted["psi"] == 3 and accepted["n"] + accepted["e"] >= 5, accepted
