@@ -158,6 +158,7 @@ def test_nonfinite_input_discards_with_named_log(plant_fmu, name, value):
     ({"m_rb": 200.0}, "m_rb"),
     ({"sea.gamma": 0.2}, "sea.gamma"),
     ({"dt": 0.0}, "dt"),
+    ({"rao.length": 0.3, "rao.beam": 0.4}, "rao.length"),
 ])
 def test_bad_parameters_refused_with_named_log(plant_fmu, params, needle):
     f = Fmu(plant_fmu, params=params, init=False)
