@@ -172,27 +172,28 @@ class VesselPlant:
 
     def _wf_at(self, times, psis, lin_x0, lin_knots, j0, S=None):
         """eta_WF (n, e, psi) at node times, with psi_LF at each node for the RAO rotation
-        (S: precomputed harmonic sums at those times)."""
+        (S: precomputed harmonic sums at those times, used by the point body only)."""
         out = []
         if self.wave_mode == 1 and self.harm is not None:
             rx, ry, rp = self.rao
             hw = self.harm
-            if self._point_body:
+            if self._point_body:  # eq. (W3)
                 if S is None:
                     S = hw.sums(times).tolist()
+                disp, slope = S[1], S[2]
             else:  # eqs. (W3a), (W3b): every component weighted at each node's beta_r
                 cp, sp = np.cos(psis), np.sin(psis)
                 F, Gf = hull_factors(hw.k, (self._cb * cp + self._sb * sp)[:, None],
                                      (self._sb * cp - self._cb * sp)[:, None], *self.hull)
                 sth = hw.sin_theta(times)  # (nodes, components)
-                S = (None, np.einsum("ij,ij->i", sth, F * hw.a).tolist(), np.einsum("ij,ij->i", sth, Gf * hw.ak).tolist())
+                disp = np.einsum("ij,ij->i", sth, F * hw.a).tolist()
+                slope = np.einsum("ij,ij->i", sth, Gf * hw.ak).tolist()
             for i, psi in enumerate(psis):
                 c, s = math.cos(psi), math.sin(psi)
                 cbr = self._cb * c + self._sb * s
                 sbr = self._sb * c - self._cb * s
-                disp, slope = S[1][i], S[2][i]  # eq. (W3), or its finite-hull weighting
-                xw, yw = rx * cbr * disp, ry * sbr * disp
-                out.append((c * xw - s * yw, s * xw + c * yw, rp * 2.0 * sbr * cbr * slope))
+                xw, yw = rx * cbr * disp[i], ry * sbr * disp[i]
+                out.append((c * xw - s * yw, s * xw + c * yw, rp * 2.0 * sbr * cbr * slope[i]))
         elif self.wave_mode == 2:
             for t in times:
                 out.append(self._lin_interp(t, lin_x0, lin_knots, j0))
@@ -427,7 +428,8 @@ class VesselPlant:
         need = sample_idx + [m - 1]
         wfs = self._wf_at([nodes[q][0] for q in need], [node_states[q][2] for q in need],
                           self.lin.x if self.lin else None, lin_knots, j0,
-                          [[row[2 * q + 2] for q in need] for row in sums] if sums is not None else None)
+                          [[row[2 * q + 2] for q in need] for row in sums]
+                          if sums is not None and self._point_body else None)  # the hull needs each component
         for q, w in zip(need, wfs):
             wf_nodes[q] = w
         pos_val, pos_cnt, pos_next = list(self.pos.value), self.pos.count, self.pos.next_k
