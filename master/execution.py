@@ -482,7 +482,7 @@ class Execution:
 
     def all_log_messages(self) -> dict[str, list[str]]:
         """The last LOG_KEEP messages each FMU sent to the logger callback, per component."""
-        return {name: list(getattr(sl, "log", ())) for name, sl in self._slaves.items()}
+        return {name: list(sl.log) for name, sl in self._slaves.items()}
 
     # ------------------------------------------------------------ setup
     def _wire_connections(self) -> None:

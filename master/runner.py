@@ -163,7 +163,7 @@ def run_scenario(scenario: Scenario | str | Path, out_dir: Path | str, fmu_dir: 
         summary["run"] = result.to_dict()
         if result.realtime is not None:
             summary["realtime"] = result.realtime
-    logs = ex.all_log_messages() if hasattr(ex, "all_log_messages") else {}
+    logs = ex.all_log_messages()
     if any(logs.values()):
         # what the FMUs logged (identifications, refused fits, gate re-acquisitions, warnings):
         # the last messages of each, one file per run
