@@ -51,21 +51,18 @@ def run(kind, n_win, seeds):
 
 
 def run_loop(seeds):
-    from tests.test_wave_id_loop import band_power, run_case2
+    from tests.test_wave_id_loop import run_case2, wave_content_db
     dofs = ("n", "e", "psi")
     worst = np.zeros(3)
     for seed in range(1, seeds + 1):
         r = run_case2(seed)
         _, _, fits, w_after = r["jumps"]
-        rec = r["rec"]
-        sel = rec[:, 0] >= r["t_id"] + 5.0
         cells = []
-        for j, d in enumerate(dofs):
-            p_good, p_id, p_bad = (band_power(rec[sel, 1 + 3 * k + j], r["w0"]) for k in range(3))
+        for j, (d, (db_id, db_bad)) in enumerate(zip(dofs, wave_content_db(r))):
             ratio = w_after[j] / r["w_true"][j]
             worst[j] = max(worst[j], abs(ratio - 1))
             cells.append(f"{d} {'ok' if fits[d].ok else 'REFUSED'} w0 {ratio:.3f} "
-                         f"{10 * math.log10(p_id / p_good):+5.2f} dB (mistuned {10 * math.log10(p_bad / p_good):+5.2f})")
+                         f"{db_id:+5.2f} dB (mistuned {db_bad:+5.2f})")
         print(f"loop seed {seed:2d}: " + " | ".join(cells))
     print("loop worst |w0 / peak - 1|: " + ", ".join(f"{d} {w:.3f}" for d, w in zip(dofs, worst)))
 

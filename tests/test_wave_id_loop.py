@@ -103,6 +103,18 @@ def case2_run():
     return run_case2(seed=5)
 
 
+def wave_content_db(r):
+    """Per DOF, the wave-band power of eta_hat over the window after the first
+    identification, against the correctly tuned filter: (re-identified dB, mistuned dB)."""
+    rec = r["rec"]
+    sel = rec[:, 0] >= r["t_id"] + 5.0
+    out = []
+    for j in range(3):
+        p_good, p_id, p_bad = (band_power(rec[sel, 1 + 3 * k + j], r["w0"]) for k in range(3))
+        out.append((10 * math.log10(p_id / p_good), 10 * math.log10(p_bad / p_good)))
+    return out
+
+
 def test_reidentification_within_one_window(case2_run):
     r = case2_run
     # the first identification happens when one window (20 min full scale) is recorded
@@ -120,13 +132,7 @@ def test_update_has_no_jump_in_the_estimates(case2_run):
 
 
 def test_lf_wave_content_within_3db_of_the_tuned_filter(case2_run):
-    r = case2_run
-    rec = r["rec"]
-    sel = rec[:, 0] >= r["t_id"] + 5.0  # the window after the (first) identification
-    for j, d in enumerate(("n", "e", "psi")):
-        p_good, p_id, p_bad = (band_power(rec[sel, 1 + 3 * k + j], r["w0"]) for k in range(3))
-        db_id = 10 * math.log10(p_id / p_good)
-        db_bad = 10 * math.log10(p_bad / p_good)
+    for d, (db_id, db_bad) in zip(("n", "e", "psi"), wave_content_db(case2_run)):
         assert db_id <= 3.0, (d, db_id)
         # the re-identified filter is clearly better than the mistuned one it started as:
         # the test can fail (measured over seeds 1, 2, 5: better by 2.6-4.9 dB)
@@ -253,6 +259,7 @@ def test_case2_through_the_master_reidentifies(system_dir, tmp_path):
     sway in at least 5 of 6 fits (measured: sway refused in seed 3, its wave motion of about
     1 mm std being at the level of the 1 mm fix noise). Measured omega0 / peak: surge
     0.92-0.94, sway 0.94, yaw 0.98-0.99. Heading noise is the plant's default 0.2 deg."""
+    from master.plots import read_timeseries
     from master.runner import run_scenario
     from master.scenario import load_scenario
     sc = load_scenario("case2")
@@ -267,22 +274,19 @@ def test_case2_through_the_master_reidentifies(system_dir, tmp_path):
         s = run_scenario(sc, out, fmu_dir=system_dir, stop_time=300.0, plots=False, seed=seed,
                          parameters={"ekf": ekf, "plant": {"pos.std": POS_STD}})
         assert s["error"] is None
-        with open(out / "timeseries.csv") as fh:
-            head = fh.readline().strip().split(",")
-            rows = np.loadtxt(fh, delimiter=",", ndmin=2)
-        col = {k: i for i, k in enumerate(head)}
-        runs = rows[:, col["ekf.wave_id.runs"]]
-        assert runs[-1] == 1 and rows[int(np.argmax(runs >= 1)), 0] == pytest.approx(W.INTERVAL_DEFAULT, abs=0.2)
-        assert np.max(np.abs(rows[:, col["plant.eta_lf.psi"]])) < math.radians(10)  # beta_r stays ~150 deg
+        ts = read_timeseries(out / "timeseries.csv")
+        runs = ts["ekf.wave_id.runs"]
+        assert runs[-1] == 1 and ts["time"][int(np.argmax(runs >= 1))] == pytest.approx(W.INTERVAL_DEFAULT, abs=0.2)
+        assert np.max(np.abs(ts["plant.eta_lf.psi"])) < math.radians(10)  # beta_r stays ~150 deg
         n_upd = 0
         for j, d in enumerate(("n", "e", "psi")):
-            w_id = rows[-1, col[f"ekf.wave_id.omega0.{d}"]]
+            w_id = ts[f"ekf.wave_id.omega0.{d}"][-1]
             if abs(w_id / w_start - 1) > 1e-6:  # the CSV holds 9 significant digits
                 n_upd += 1
                 accepted[d] += 1
                 assert abs(w_id / truth[j][0] - 1) <= 0.10, (seed, d, w_id, truth[j][0])
-        assert rows[-1, col["ekf.wave_id.updates"]] == n_upd
-        assert rows[-1, col["ekf.wave_id.refusals"]] == 3 - n_upd
+        assert ts["ekf.wave_id.updates"][-1] == n_upd
+        assert ts["ekf.wave_id.refusals"][-1] == 3 - n_upd
         # the run folder keeps what the filter said about each DOF
         log = (out / "fmu_log.txt").read_text()
         assert log.count("wave model") == 3 and "wave model psi identified" in log, log
