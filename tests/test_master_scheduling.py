@@ -209,3 +209,43 @@ def test_sim_access_get_set_is_due(probe_dir):
     by_tick = {g[0]: g for g in got}
     assert by_tick[4][2] == 0.0 and by_tick[5][2] == 7.5  # input set before tick 4, read back
     assert by_tick[5][3] == 7.5  # a stepped at tick 4 with x = 7.5 (time_gain 0)
+
+
+def test_batch_reader_gives_what_get_gives_value_and_type(probe_dir):
+    """sim.reader (the recorders' batch read: one tolist per array) against sim.get, at every
+    tick, for outputs, connected inputs, an input set by a manipulator, Integers and Booleans."""
+    sysd = _chain(probe_dir, "reader", {"a": 0.05, "b": 0.1},
+                  [("a", "y", "b", "x"), ("a", "steps", "b", "k_in"), ("a", "b_seen", "b", "b_in")])
+    ex = Execution(sysd, parameters={"a": {"b_in": True}})
+    cols = [("a", "y"), ("b", "x"), ("b", "k_in"), ("a", "steps"), ("b", "y"), ("b", "k_seen")]  # in arrays
+    others = [("a", "x"), ("b", "b_seen"), ("b", "b_in")]  # an unconnected input, Booleans: through get()
+    seen = []
+
+    class M:
+        def start(self, sim, t0):
+            pass
+
+        def manipulate(self, sim, tick, t):
+            if tick == 3:
+                sim.set("a", "x", 2.5)
+
+        def stop(self, sim, t, err):
+            pass
+
+    class O(Observer):
+        def start(self, sim, t0):
+            self.r = sim.reader(cols)
+            self.rb = sim.reader(cols + others)
+            self.r1 = sim.reader(cols[:1])
+
+        def observe(self, sim, tick, t):
+            want = [sim.get(c, v) for c, v in cols]
+            wb = want + [sim.get(c, v) for c, v in others]
+            for got, exp in ((self.r(), want), (self.rb(), wb), (self.r1(), want[:1])):
+                assert got == exp and [type(x) for x in got] == [type(x) for x in exp], (tick, got, exp)
+            seen.append(want)
+
+    ex.add_manipulator(M())
+    ex.add_observer(O())
+    ex.run(0.5)
+    assert len(seen) == 11 and seen[-1][3] == 10 and ex.get("a", "x") == 2.5

@@ -81,6 +81,13 @@ NOOP_STEP = 1e-9
 _PINNED: dict[str, Any] = {}
 
 
+def _span(vrs: list[int]) -> slice | None:
+    """slice(a, b) if the value references are exactly a, a+1, ..., b-1 (b > a), else None."""
+    if not vrs or vrs != list(range(vrs[0], vrs[0] + len(vrs))):
+        return None
+    return slice(vrs[0], vrs[0] + len(vrs))
+
+
 def _pin_binary(resources: str | None) -> None:
     """Keep this FMU's own binary loaded until process exit (RTLD_NODELETE).
 
@@ -206,6 +213,12 @@ class FmuAdapter(Fmi2Slave):
         self._types: list[str] = lay["types"]
         self._real_in_rng: dict[int, tuple[float, float]] = lay["real_in_rng"]
         self._vr_by_type: dict[str, frozenset] = lay["vr_by_type"]
+        # inputs and outputs as list slices where their value references are contiguous
+        # (they are in every dpcosim FMU: one C-level copy per step instead of a Python loop)
+        self._in_span = _span(self._in_vrs)
+        self._out_span = _span(self._out_vrs)
+        ts_par = self.SAMPLE_TIME_PARAMETER
+        self._ts_vr = None if ts_par is None else self._index[ts_par]
         self._v: list[Any] = [v.start for v in self._vars]
         self._bad: dict[int, str] = {}
         self._phase = _INSTANTIATED
@@ -281,11 +294,11 @@ class FmuAdapter(Fmi2Slave):
             self._err(f"doStep(t={current_time:g} s) refused: {self._halted}")
             return False
         v = self._v
-        ts_par = self.SAMPLE_TIME_PARAMETER
-        if ts_par is not None and step_size <= NOOP_STEP * v[self._index[ts_par]]:
+        if self._ts_vr is not None and step_size <= NOOP_STEP * v[self._ts_vr]:
             self._time = current_time + step_size  # a round-off step: nothing to sample
             return True
-        inputs = [v[i] for i in self._in_vrs]
+        span = self._in_span
+        inputs = v[span] if span is not None else [v[i] for i in self._in_vrs]
         try:
             with np.errstate(all="ignore"):  # never print numpy warnings on the host's stderr
                 outs = self.step_model(current_time, step_size, inputs)
@@ -314,8 +327,12 @@ class FmuAdapter(Fmi2Slave):
         ovr = self._out_vrs
         if len(outs) != len(ovr):
             raise RuntimeError(f"{self.MODEL_NAME}: model returned {len(outs)} outputs, expected {len(ovr)}")
-        for i, val in zip(ovr, outs):
-            v[i] = val
+        span = self._out_span
+        if span is not None:
+            v[span] = outs
+        else:
+            for i, val in zip(ovr, outs):
+                v[i] = val
 
     # -- getters / setters (fast paths; no per-variable lambdas)
     def _bad_vrs(self, vrs, typ: str, op: str) -> set:

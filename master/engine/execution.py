@@ -56,6 +56,7 @@ from __future__ import annotations
 import collections
 import ctypes
 import math
+import operator
 import shutil
 import signal
 import sys
@@ -496,29 +497,57 @@ class Execution:
         recorders that read dozens of values every tick."""
         for c, v in variables:
             self.get(c, v)  # validates and exposes outputs
-        state: dict[str, Any] = {"version": -1, "fns": None}
+        state: dict[str, Any] = {"version": -1, "fn": None}
 
         def resolve():
-            fns = []
+            # Each value is read from an array the master keeps (published outputs, or the
+            # inputs it sets): one tolist() per distinct array and one itemgetter over their
+            # concatenation gives Python values, as get() does. A variable in neither (or a
+            # Boolean, which get() gives as bool) takes get() itself.
+            arrays: list = []
+            where: dict[int, int] = {}  # id(array) -> offset of its values in the concatenation
+            picks = []
+            slow = False
             for c, v in variables:
                 s = self._slaves[c]
+                src = None
                 oi = s.out_index.get(v)
                 if oi is not None and oi[0] in s.published:
-                    fns.append((s.published[oi[0]], oi[1], None))
-                    continue
-                ii = s.in_index.get(v)
-                if ii is not None and ii[0] in s.inputs:
-                    fns.append((s.inputs[ii[0]][1], ii[1], None))
-                    continue
-                fns.append((None, None, (c, v)))
-            state["fns"] = fns
+                    src = (oi[0], s.published[oi[0]], oi[1])
+                else:
+                    ii = s.in_index.get(v)
+                    if ii is not None and ii[0] in s.inputs:
+                        src = (ii[0], s.inputs[ii[0]][1], ii[1])
+                if src is None or src[0] == "Boolean":
+                    slow = True
+                    break
+                typ, arr, i = src
+                if id(arr) not in where:
+                    where[id(arr)] = sum(len(a) for a in arrays)
+                    arrays.append(arr)
+                picks.append(where[id(arr)] + i)
+            if slow or not picks:
+                get = self.get
+                state["fn"] = lambda: [get(c, v) for c, v in variables]
+            else:
+                ig = operator.itemgetter(*picks)
+                if len(arrays) == 1:
+                    a0 = arrays[0]
+                    state["fn"] = (lambda: [ig(a0.tolist())]) if len(picks) == 1 else (lambda: list(ig(a0.tolist())))
+                else:
+                    def fn(arrays=arrays):
+                        flat = []
+                        for a in arrays:
+                            flat += a.tolist()
+                        return [ig(flat)] if len(picks) == 1 else list(ig(flat))
+
+                    state["fn"] = fn
             state["version"] = self._layout_version
 
         def read() -> list:
             if state["version"] != self._layout_version:
                 resolve()
-            get = self.get
-            return [arr[i] if arr is not None else get(*key) for arr, i, key in state["fns"]]
+            return state["fn"]()
 
         return read
 

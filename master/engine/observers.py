@@ -49,16 +49,20 @@ class _Ise:
         self.n = 0
 
     def add(self, t: float, e: list[float]) -> None:
-        sq = [e[0] * e[0], e[1] * e[1], e[2] * e[2]]
+        self.add3(t, e[0], e[1], e[2])
+
+    def add3(self, t: float, e0: float, e1: float, e2: float) -> None:
+        """One sample of the errors (e0, e1, e2) at time t (s): the trapezoid since the last."""
+        s0, s1, s2 = e0 * e0, e1 * e1, e2 * e2
         if self.prev is not None:
             h = t - self.t_prev
             a, p = self.acc, self.prev
-            a[0] += 0.5 * h * (sq[0] + p[0])
-            a[1] += 0.5 * h * (sq[1] + p[1])
-            a[2] += 0.5 * h * (sq[2] + p[2])
+            a[0] += 0.5 * h * (s0 + p[0])
+            a[1] += 0.5 * h * (s1 + p[1])
+            a[2] += 0.5 * h * (s2 + p[2])
         else:
             self.t0 = t
-        self.prev, self.t_prev = sq, t
+        self.prev, self.t_prev = (s0, s1, s2), t
         self.n += 1
 
     def result(self) -> dict[str, float] | None:
@@ -109,21 +113,25 @@ class IseObserver(Observer):
         self.read = sim.reader(flat) if hasattr(sim, "reader") else (lambda: [sim.get(c, v) for c, v in flat])
         self.variants = {name: _Ise() for name, _, _ in self.pairs}
         self.max_abs = {name: [0.0, 0.0, 0.0] for name, _, _ in self.pairs}
+        # per pair: (slot of the reference, slot of the position, its accumulator, its maxima)
+        self._plan = [(self.slot[r], self.slot[p], self.variants[name], self.max_abs[name])
+                      for name, r, p in self.pairs]
 
     def observe(self, sim, tick, t):
         if self.read is None or (self.t_start is not None and t < self.t_start - 1e-12):
             return
         vals = self.read()
-        sl = self.slot
-        for name, r, p in self.pairs:
-            i, j = sl[r], sl[p]
-            e = [float(vals[i]) - float(vals[j]), float(vals[i + 1]) - float(vals[j + 1]),
-                 wrap_pi(float(vals[i + 2]) - float(vals[j + 2])) * _DEG]
-            self.variants[name].add(t, e)
-            m = self.max_abs[name]
-            for k in range(3):
-                if abs(e[k]) > m[k]:
-                    m[k] = abs(e[k])
+        for i, j, ise, m in self._plan:
+            e0 = float(vals[i]) - float(vals[j])
+            e1 = float(vals[i + 1]) - float(vals[j + 1])
+            e2 = wrap_pi(float(vals[i + 2]) - float(vals[j + 2])) * _DEG
+            ise.add3(t, e0, e1, e2)
+            if abs(e0) > m[0]:
+                m[0] = abs(e0)
+            if abs(e1) > m[1]:
+                m[1] = abs(e1)
+            if abs(e2) > m[2]:
+                m[2] = abs(e2)
 
     def results(self) -> dict[str, dict[str, float] | None]:
         return {name: v.result() for name, v in self.variants.items()}
