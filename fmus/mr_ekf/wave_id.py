@@ -19,7 +19,7 @@ process-noise intensity Q_w "from the sample covariance of prediction errors"
 Conventions (the normalisation matters, and is tested):
 
 * PSD = **one-sided, per rad/s**: variance = integral_0^inf G(omega) d omega.
-  scipy.signal.welch returns the one-sided PSD per Hz, G_f(f); hence
+  Welch's estimate (``dsp.welch``, as scipy.signal.welch) is the one-sided PSD per Hz, G_f(f); hence
   G(omega) = G_f(omega / 2 pi) / (2 pi).
 * The fitted spectrum (Fossen 2011, Sec. 8.2.4, eq. (8.78) ff.)::
 
@@ -45,7 +45,7 @@ Pipeline of :func:`identify_dof` (each step is documented where it is coded):
 
 1. uniform samples (sensor samples only, no zero-order-hold repeats);
 2. detrend: remove the mean and a straight line, then a zero-phase
-   Butterworth high-pass (``scipy.signal.sosfiltfilt``) with cut-off
+   Butterworth high-pass (``dsp.sosfiltfilt``, as scipy.signal's) with cut-off
    ``hp_ratio`` x the lower band edge. Justification: under DP the LF motion
    lives below the closed-loop bandwidth (periods of tens of seconds at model
    scale), an order of magnitude below the wave band, while a moving average or
@@ -88,9 +88,10 @@ from dataclasses import dataclass, field, asdict
 from typing import Any, Sequence
 
 import numpy as np
-from scipy import linalg, optimize, signal
+from scipy import linalg, optimize
 
 from ..common.errors import ParameterError
+from . import dsp
 from ..common.geometry import wrap_angle
 
 DOFS = ("n", "e", "psi")
@@ -174,9 +175,7 @@ def sea_state_band(sea_state: str = "moderate", scale: float = FROUDE_SCALE_DEFA
 def welch_psd_rad(x, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
     """Welch PSD (Hann, 50 % overlap, mean removed per segment) converted to the
     one-sided PSD per rad/s: omega = 2 pi f, G(omega) = G_f(f) / (2 pi)."""
-    f, g = signal.welch(np.asarray(x, float), fs=fs, window="hann", nperseg=nperseg,
-                        noverlap=nperseg // 2, detrend="constant", return_onesided=True,
-                        scaling="density")
+    f, g = dsp.welch(x, fs, nperseg, nperseg // 2)
     return 2.0 * math.pi * f, g / (2.0 * math.pi)
 
 
@@ -331,16 +330,15 @@ class DofFit:
 # identification
 # ---------------------------------------------------------------------------
 def detrend_lf(x: np.ndarray, fs: float, omega_c: float, order: int = 4) -> np.ndarray:
-    """Remove the LF motion: mean and straight line (scipy.signal.detrend), then
+    """Remove the LF motion: mean and straight line (``dsp.detrend_linear``), then
     a zero-phase Butterworth high-pass at omega_c (rad/s) applied forwards and
     backwards (sosfiltfilt: power gain |H(omega)|^4, no phase shift)."""
-    y = signal.detrend(np.asarray(x, float), type="linear")
+    y = dsp.detrend_linear(x)
     if omega_c > 0.0:
         wn = omega_c / (math.pi * fs)  # normalised to Nyquist
         if not 0.0 < wn < 1.0:
             raise ParameterError(f"high-pass cut-off {omega_c:g} rad/s must be below Nyquist {math.pi * fs:g} rad/s")
-        sos = signal.butter(order, wn, btype="highpass", output="sos")
-        y = signal.sosfiltfilt(sos, y)
+        y = dsp.sosfiltfilt(dsp.butter_highpass_sos(order, wn), y)
     return y
 
 
@@ -365,7 +363,7 @@ class _WelchSmoother:
         self.dnu = dw / over
         m = np.arange(-half * over, half * over + 1)
         delta = m * self.dnu
-        win = signal.get_window("hann", nper)
+        win = dsp.hann(nper)
         n = np.arange(nper)
         Wd = np.exp(-1j * np.outer(delta, n) / fs) @ win
         K = np.abs(Wd) ** 2
