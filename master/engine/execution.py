@@ -195,11 +195,9 @@ class _Slave:
         self.instantiated = False
         self.freed = False
         f = self.fmu._functions
-        self.keeps_gil = _embeds_python(self.md)
-        hot = _keep_gil if self.keeps_gil else (lambda fn: fn)
-        self._doStep = hot(f["fmi2DoStep"])
-        self._set = {t: hot(f[f"fmi2Set{t}"]) for t in ("Real", "Integer", "Boolean")}
-        self._get = {t: hot(f[f"fmi2Get{t}"]) for t in ("Real", "Integer", "Boolean")}
+        self._doStep = f["fmi2DoStep"]
+        self._set = {"Real": f["fmi2SetReal"], "Integer": f["fmi2SetInteger"], "Boolean": f["fmi2SetBoolean"]}
+        self._get = {"Real": f["fmi2GetReal"], "Integer": f["fmi2GetInteger"], "Boolean": f["fmi2GetBoolean"]}
         # connected inputs: per type, names -> index; arrays built in finalize_inputs()
         self.in_names: dict[str, list[str]] = {t: [] for t in _NP}
         self.out_names: dict[str, list[str]] = {t: [] for t in _NP}
@@ -321,24 +319,6 @@ def _defer_signals(restore: dict) -> list:
         except (ValueError, OSError):  # pragma: no cover - not settable here
             pass
     return flag
-
-
-def _embeds_python(md) -> bool:
-    """Whether an FMU runs its model in the host's Python interpreter (a PythonFMU binary,
-    named in its generationTool, as pythonfmu writes it and as dpcosim's own FMUs say)."""
-    return "pythonfmu" in (getattr(md, "generationTool", None) or "").lower()
-
-
-def _keep_gil(fn):
-    """The same C function, called without releasing the GIL (ctypes.PYFUNCTYPE).
-
-    ctypes releases the GIL around every foreign call; a PythonFMU binary then takes it
-    straight back (PyGILState_Ensure) to run its Python slave in this interpreter, so the
-    release only hands the GIL around twice per call. Used for the per-step calls
-    (fmi2DoStep, fmi2Set*, fmi2Get*) of such FMUs only: a compiled FMU keeps the default, so
-    other Python threads (HIL I/O) run while it steps."""
-    proto = ctypes.PYFUNCTYPE(fn.restype, *fn.argtypes)
-    return proto(ctypes.cast(fn, ctypes.c_void_p).value)
 
 
 def _py(typ: str, x):
