@@ -38,6 +38,69 @@ def test_hull_motion_is_hull_factors_and_the_weighted_sums(psis):
     np.testing.assert_allclose(disp, [float(np.sum(sth[j] * F[j] * hw.a)) for j in range(len(psis))], rtol=1e-12)
 
 
+def _hull_reference(hw, times, cbr, sbr, L, B):
+    F, G = hull_factors(hw.k, np.asarray(cbr)[:, None], np.asarray(sbr)[:, None], L, B)
+    sth = hw.sin_theta(times)
+    return (np.einsum("ij,ij->i", sth, F * hw.a).tolist(), np.einsum("ij,ij->i", sth, G * hw.ak).tolist())
+
+
+@pytest.mark.parametrize("sbr", [0.0, 1e-300, -1e-5, 2e-3, -0.02, 0.03, 0.5])
+def test_hull_motion_series_prefix_is_the_masked_series(sbr):
+    """The series of _sinc_g on the prefix of small arguments only (the head sea of Case 1:
+    beta_r near 180 deg, v = (B/2) k sin beta_r small for the long waves and not for the short
+    ones), also for a zero or tiny argument: bit for bit the masked reference. One node
+    (the plant's step, sin theta from the phase) and three nodes (angle addition)."""
+    hw = _waves()
+    L, B = 2.27, 0.4
+    for times in ([40.0], [40.0, 40.025, 40.05]):
+        q = len(times)
+        cbr = [-math.sqrt(1.0 - sbr * sbr)] * q
+        sb = [sbr * (1.0 + 0.1 * j) for j in range(q)]
+        assert hw.hull_motion(times, cbr, sb, L, B) == _hull_reference(hw, times, cbr, sb, L, B)
+        # the same on the u row: beta_r near 90 deg (and L, B swapped roles do not matter)
+        assert hw.hull_motion(times, sb, cbr, L, B) == _hull_reference(hw, times, sb, cbr, L, B)
+    # a zero beam: every v is 0 and takes the series
+    assert hw.hull_motion([40.0], [0.6], [0.8], L, 0.0) == _hull_reference(hw, [40.0], [0.6], [0.8], L, 0.0)
+
+
+def test_small_prefix_counts_the_products_below_the_threshold():
+    """_small_prefix(h, c) = #{i : h_i c < 1e-2} for ascending h (the mask of _sinc_g),
+    including the bisection's boundary (products that round across 1e-2)."""
+    from fmus.vessel_plant.waves import _small_prefix
+
+    rng = np.random.default_rng(4)
+    h = np.sort(rng.uniform(0.0, 20.0, 100))
+    for c in np.concatenate([[0.0, 1e-300, 1.0], rng.uniform(0.0, 0.05, 2000), 1e-2 / h]):
+        assert _small_prefix(h.tolist(), float(c)) == int(np.count_nonzero(np.abs(h * c) < 1e-2))
+
+
+def test_thruster_evaluate_settled_branch_is_the_general_formula():
+    """ThrusterBank.evaluate: a thruster already at its target angle over the whole step uses
+    one moment arm x sin a - y cos a for every offset; the general per-offset formula
+    (T1)-(T3) gives the same doubles."""
+    from fmus.vessel_plant.thrusters import ThrusterBank
+
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        bank = ThrusterBank(rng.normal(size=3), rng.normal(size=3), [2.0, 2.0, 2.0], [True, True, False],
+                            [0.0, 0.0, 1.5], 0.3, 1.0, 0)
+        bank.f = rng.uniform(-2.0, 2.0, 3).tolist()
+        bank.alpha = rng.uniform(-math.pi, math.pi, 3).tolist()
+        settle = rng.random() < 0.5
+        ac = bank.alpha if settle else rng.uniform(-math.pi, math.pi, 3).tolist()
+        plan = bank.plan(rng.uniform(-3.0, 3.0, 3).tolist(), ac, [False, False, rng.random() < 0.3])
+        s = [0.0, 0.025, 0.05]
+        X, Y, N, f_end, a_end = bank.evaluate(plan, s)
+        for k, sk in enumerate(s):
+            want = [0.0, 0.0, 0.0]
+            for (f0, fc, a0, sg, mag), xi, yi in zip(plan, bank.x, bank.y):
+                f = fc + (f0 - fc) * math.exp(-sk / 0.3)
+                a = a0 + sg * mag if sk >= mag / 1.0 else a0 + sg * 1.0 * sk
+                c, sn = math.cos(a), math.sin(a)
+                want = [want[0] + f * c, want[1] + f * sn, want[2] + f * (xi * sn - yi * c)]
+            assert [X[k], Y[k], N[k]] == want
+
+
 # ---------------------------------------------------------------------------
 # geometry and allocation
 # ---------------------------------------------------------------------------

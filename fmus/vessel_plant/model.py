@@ -186,20 +186,20 @@ class VesselPlant:
         if self.wave_mode == 1 and self.harm is not None:
             rx, ry, rp = self.rao
             hw = self.harm
+            cb, sb = self._cb, self._sb
+            rot = []  # (cos psi, sin psi, cos beta_r, sin beta_r) at each node, beta_r = beta - psi
+            for psi in psis:
+                c, s = math.cos(psi), math.sin(psi)
+                rot.append((c, s, cb * c + sb * s, sb * c - cb * s))
             if self._point_body:  # eq. (W3)
                 if S is None:
                     S = hw.sums(times).tolist()
                 disp, slope = S[1], S[2]
             else:  # eqs. (W3a), (W3b): every component weighted at each node's beta_r
-                cp, sp = np.cos(psis), np.sin(psis)
-                disp, slope = hw.hull_motion(times, self._cb * cp + self._sb * sp, self._sb * cp - self._cb * sp,
-                                             *self.hull)
-            for i, psi in enumerate(psis):
-                c, s = math.cos(psi), math.sin(psi)
-                cbr = self._cb * c + self._sb * s
-                sbr = self._sb * c - self._cb * s
-                xw, yw = rx * cbr * disp[i], ry * sbr * disp[i]
-                out.append((c * xw - s * yw, s * xw + c * yw, rp * 2.0 * sbr * cbr * slope[i]))
+                disp, slope = hw.hull_motion(times, [r[2] for r in rot], [r[3] for r in rot], *self.hull)
+            for (c, s, cbr, sbr), d, sl in zip(rot, disp, slope):
+                xw, yw = rx * cbr * d, ry * sbr * d
+                out.append((c * xw - s * yw, s * xw + c * yw, rp * 2.0 * sbr * cbr * sl))
         elif self.wave_mode == 2:
             for t in times:
                 out.append(self._lin_interp(t, lin_x0, lin_knots, j0))
@@ -249,16 +249,15 @@ class VesselPlant:
         te = self._tau_env(x[2], F0fac, b)
         if wind_u2 is not None:  # the wind force joins the environmental load (V3)
             w = self.wind.force(wind_u2, math.cos(x[2]), math.sin(x[2]))
-            te = (te[0] + w[0], te[1] + w[1], te[2] + w[2])
+            te = (float(te[0] + w[0]), float(te[1] + w[1]), float(te[2] + w[2]))
         thr = self.thr
-        f = list(thr.f) + [0.0] * (MAX_THRUSTERS - thr.n)
-        a = list(thr.alpha) + [0.0] * (MAX_THRUSTERS - thr.n)  # wrapped at commit
-        zeta = float(sums[0]) if sums is not None else 0.0
-        out = ([self.pos.value[0], self.pos.value[1], self.head.value[0]] + eta + [x[0], x[1], wrap_angle(x[2])]
-               + list(wf) + x[3:6] + f + a + list(tau) + list(te) + list(b) + [zeta])
-        out = [float(v) for v in out]
-        out[3:3] = [int(self.pos.count), int(self.head.count)]
-        return out
+        pad = [0.0] * (MAX_THRUSTERS - thr.n)
+        pv, hv = self.pos.value, self.head.value
+        # every entry is a Python float already (the inputs are made floats in step), the counts ints
+        return [pv[0], pv[1], hv[0], int(self.pos.count), int(self.head.count), eta[0], eta[1], eta[2],
+                x[0], x[1], wrap_angle(x[2]), wf[0], wf[1], wf[2], x[3], x[4], x[5], *thr.f, *pad,
+                *thr.alpha, *pad, tau[0], tau[1], tau[2], te[0], te[1], te[2], b[0], b[1], b[2],
+                float(sums[0]) if sums is not None else 0.0]  # alpha wrapped at commit
 
     def outputs(self) -> list:
         """Output values (OUTPUT_NAMES order) after the last step."""
@@ -378,6 +377,7 @@ class VesselPlant:
              pos_offset=(0.0, 0.0), current_speed=0.0, current_dir=0.0) -> list:
         """Advance from self.t to self.t + h (s) with inputs held; returns outputs."""
         tc_, ac_, fl_ = self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
+        pos_offset = (float(pos_offset[0]), float(pos_offset[1]))  # so that every output is a Python float
         dt = self.dt
         t0 = self.t
         T = t0 + h
@@ -427,6 +427,10 @@ class VesselPlant:
         cb, sb = self._cb, self._sb
         bias_on, drift_on = self.bias_on, self.drift_on
         fabs, cos, sin = abs, math.cos, math.sin
+        if drift_on:  # the state-independent factors of the drift (W5) at each stage time
+            KXF = [kx * f for f in F0]
+            KYF = [ky * f for f in F0]
+            KNF = [kn * f * 2.0 for f in F0]
         wind_force = self.wind.force
 
         def deriv(psi, u, v, r, i):
@@ -446,10 +450,9 @@ class VesselPlant:
             if drift_on:
                 cbr = cb * c + sb * s
                 sbr = sb * c - cb * s
-                f = F0[i]
-                X += kx * f * cbr
-                Y += ky * f * sbr
-                N -= kn * f * 2.0 * sbr * cbr
+                X += KXF[i] * cbr
+                Y += KYF[i] * sbr
+                N -= KNF[i] * sbr * cbr
             if Vc != 0.0:
                 uc = Vc * (ccd * c + scd * s)
                 vc = Vc * (scd * c - ccd * s)
@@ -478,25 +481,30 @@ class VesselPlant:
         tcur = t0
         node_states = []
         for q in range(m):
-            hs = nodes[q][0] - tcur
+            tn = nodes[q][0]
+            hs = tn - tcur
             i0 = 2 * q
             if hs > 0.0:
-                k1 = deriv(p_, u_, v_, r_, i0)
+                dn1, de1, dp1, du1, dv1, dr1 = deriv(p_, u_, v_, r_, i0)
                 h2 = 0.5 * hs
-                k2 = deriv(p_ + h2 * k1[2], u_ + h2 * k1[3], v_ + h2 * k1[4], r_ + h2 * k1[5], i0 + 1)
-                k3 = deriv(p_ + h2 * k2[2], u_ + h2 * k2[3], v_ + h2 * k2[4], r_ + h2 * k2[5], i0 + 1)
-                k4 = deriv(p_ + hs * k3[2], u_ + hs * k3[3], v_ + hs * k3[4], r_ + hs * k3[5], i0 + 2)
+                dn2, de2, dp2, du2, dv2, dr2 = deriv(p_ + h2 * dp1, u_ + h2 * du1, v_ + h2 * dv1, r_ + h2 * dr1,
+                                                     i0 + 1)
+                dn3, de3, dp3, du3, dv3, dr3 = deriv(p_ + h2 * dp2, u_ + h2 * du2, v_ + h2 * dv2, r_ + h2 * dr2,
+                                                     i0 + 1)
+                dn4, de4, dp4, du4, dv4, dr4 = deriv(p_ + hs * dp3, u_ + hs * du3, v_ + hs * dv3, r_ + hs * dr3,
+                                                     i0 + 2)
                 h6 = hs / 6.0
-                n_ += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
-                e_ += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
-                p_ += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
-                u_ += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
-                v_ += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
-                r_ += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
-            tcur = nodes[q][0]
+                n_ += h6 * (dn1 + 2.0 * (dn2 + dn3) + dn4)
+                e_ += h6 * (de1 + 2.0 * (de2 + de3) + de4)
+                p_ += h6 * (dp1 + 2.0 * (dp2 + dp3) + dp4)
+                u_ += h6 * (du1 + 2.0 * (du2 + du3) + du4)
+                v_ += h6 * (dv1 + 2.0 * (dv2 + dv3) + dv4)
+                r_ += h6 * (dr1 + 2.0 * (dr2 + dr3) + dr4)
+            tcur = tn
             node_states.append((n_, e_, p_, u_, v_, r_))
         xe = [n_, e_, p_, u_, v_, r_]
-        if not all(math.isfinite(val) for val in xe):
+        isfin = math.isfinite
+        if not (isfin(n_) and isfin(e_) and isfin(p_) and isfin(u_) and isfin(v_) and isfin(r_)):
             raise FloatingPointError(f"state became non-finite at t = {T:g} s: {xe}")
 
         # ---- sensors at their nodes

@@ -36,6 +36,7 @@ class ThrusterBank:
         self.x = [float(v) for v in x]  # m
         self.y = [float(v) for v in y]  # m
         self.f_max = np.asarray(f_max, float)  # N
+        self._fm = self.f_max.tolist()  # N, as plain floats for plan()
         self.azimuth = [bool(a) for a in azimuth]
         self.alpha0 = [float(a) for a in alpha0]  # rad
         self.T_f = float(T_f)  # s
@@ -48,9 +49,8 @@ class ThrusterBank:
     def plan(self, thrust_cmd, alpha_cmd, failed):
         """Per thruster (f0, f_c, alpha0, direction, |D|) for the held commands."""
         pl = []
-        for i in range(self.n):
+        for i, fm in enumerate(self._fm):
             f0, a0 = self.f[i], self.alpha[i]
-            fm = self.f_max[i]
             if failed[i]:
                 if self.fail_mode == 0:
                     pl.append((0.0, 0.0, a0, 0.0, 0.0))
@@ -68,7 +68,7 @@ class ThrusterBank:
     def evaluate(self, plan, s):
         """Tau rows X, Y, N (lists over the offsets s, in s since the step start) and the
         thruster state (thrust list, angle list) at the last offset. Plain floats: a
-        settled azimuth costs no trigonometry."""
+        settled azimuth (or a fixed thruster) costs no trigonometry and one moment arm."""
         s = [float(v) for v in s]
         m = len(s)
         X = [0.0] * m
@@ -79,24 +79,31 @@ class ThrusterBank:
         else:
             ex = [0.0] * m
         w = self.slew
+        s_end, s_min = s[-1], min(s)
         f_end, a_end = [], []
-        for i in range(self.n):
-            f0, fc, a0, sg, mag = plan[i]
-            xi, yi = self.x[i], self.y[i]
+        for (f0, fc, a0, sg, mag), xi, yi in zip(plan, self.x, self.y):
             df = f0 - fc
             at = a0 + sg * mag  # target angle
             ct, st = math.cos(at), math.sin(at)
             t_reach = mag / w
-            for k in range(m):
-                f = fc + df * ex[k]
-                if s[k] >= t_reach:
-                    c, sn = ct, st
-                else:
-                    a = a0 + sg * w * s[k]
-                    c, sn = math.cos(a), math.sin(a)
-                X[k] += f * c
-                Y[k] += f * sn
-                N[k] += f * (xi * sn - yi * c)
+            if s_min >= t_reach:  # at the target angle at every offset
+                arm = xi * st - yi * ct
+                for k in range(m):
+                    f = fc + df * ex[k]
+                    X[k] += f * ct
+                    Y[k] += f * st
+                    N[k] += f * arm
+            else:
+                for k in range(m):
+                    f = fc + df * ex[k]
+                    if s[k] >= t_reach:
+                        c, sn = ct, st
+                    else:
+                        a = a0 + sg * w * s[k]
+                        c, sn = math.cos(a), math.sin(a)
+                    X[k] += f * c
+                    Y[k] += f * sn
+                    N[k] += f * (xi * sn - yi * c)
             f_end.append(fc + df * ex[-1])
-            a_end.append(at if s[-1] >= t_reach else a0 + sg * w * s[-1])
+            a_end.append(at if s_end >= t_reach else a0 + sg * w * s_end)
         return X, Y, N, f_end, a_end

@@ -86,6 +86,7 @@ not published.
 """
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -141,6 +142,23 @@ def _sinc_g(u) -> tuple[np.ndarray, np.ndarray]:
         sinc = np.where(small, 1.0 - u2 / 6.0 + u2 * u2 / 120.0, sinc)
         g = np.where(small, 1.0 - u2 / 10.0 + u2 * u2 / 280.0, g)
     return sinc, g
+
+
+def _small_prefix(h: list, c: float) -> int:
+    """How many of the ascending h_i >= 0 have h_i * c < 1e-2 (c >= 0): the components whose
+    argument u_i = h_i c takes the series of :func:`_sinc_g`. The product rounds monotonically
+    in h_i, so they are a prefix; each test is the same product as the array's."""
+    n = len(h)
+    if not h[0] * c < 1e-2:
+        return 0
+    if h[-1] * c < 1e-2:
+        return n
+    i = bisect.bisect_left(h, 1e-2 / c)
+    while i < n and h[i] * c < 1e-2:
+        i += 1
+    while i > 0 and not h[i - 1] * c < 1e-2:
+        i -= 1
+    return i
 
 
 def check_hull(length: float, beam: float) -> None:
@@ -202,7 +220,7 @@ class HarmonicWaves:
         self.m0 = float(np.sum(self.a**2) / 2.0)  # m^2, elevation variance of the sum
         self.a2_mean = float(np.sum(self.a**2))  # m^2, <A(t)^2>
         self._cache: dict = {}
-        self._hull: dict = {}  # (L, B) -> the constant halves of (W3a), (W3b), see hull_motion
+        self._hull: dict = {}  # (L, B) -> the beta_r-independent part of (W3a), (W3b), see _hull_node
         self._ph: dict = {}  # t0 -> phases, see _phase
 
     def _offsets(self, times):
@@ -243,34 +261,83 @@ class HarmonicWaves:
         wave direction (cos_br[j], sin_br[j]) at times[j] (L > B >= 0, not a point body).
 
         The same arithmetic as :func:`hull_factors` followed by the weighted sums, in fewer
-        numpy calls (the plant's hot path: one or two nodes per step, where the per-call cost
-        of numpy, not the 100 components, dominates): u and v of every node in one array, one
-        sin, cos and reciprocal for all of them, and the small-argument series of
-        :func:`_sinc_g` only when an argument needs it. Element for element the operations and
-        their order are those of the reference, so the result is the same to the last bit
-        (tests/test_plant_waves.py compares the two)."""
+        numpy calls (the plant's hot path: one node per step, where the per-call cost of
+        numpy, not the 100 components, dominates), node by node (:meth:`_hull_node`)."""
         q = len(times)
-        key = (length, beam)
-        hb = self._hull.get(key)
-        if hb is None:  # u = (L/2) k cos beta_r, v = (B/2) k sin beta_r: the constant halves
-            hb = self._hull[key] = (0.5 * length * self.k, 0.5 * beam * self.k, length**2, beam**2,
-                                    length**2 - beam**2)
-        hl, hbm, l2, b2, den = hb
-        uv = np.empty((2, q, self.n))
-        np.multiply(hl, np.asarray(cos_br, float)[:, None], out=uv[0])
-        np.multiply(hbm, np.asarray(sin_br, float)[:, None], out=uv[1])
-        if float(np.abs(uv).min()) < 1e-2:  # the series branch of _sinc_g
-            sg, gg = _sinc_g(uv)
+        wk = self._hull.get((length, beam))
+        if wk is None:
+            wk = self._hull[(length, beam)] = self._hull_work(length, beam)
+        # sin theta at a single time is the phase's own sine (the angle addition with offset 0
+        # multiplies it by cos 0 = 1 and adds sin 0 cos theta = 0)
+        sth = [self._phase(float(times[0]))[1]] if q == 1 else self.sin_theta(times)
+        disp, slope = [], []
+        for j in range(q):
+            d, s = self._hull_node(wk, float(cos_br[j]), float(sin_br[j]), sth[j])
+            disp.append(d)
+            slope.append(s)
+        return disp, slope
+
+    @staticmethod
+    def _hull_node(wk, cbr: float, sbr: float, sth: np.ndarray) -> tuple[float, float]:
+        """(sum_i a_i F_i sin theta_i, sum_i a_i k_i G_i sin theta_i) at one node, eqs. (W3a),
+        (W3b), with cos, sin beta_r = cbr, sbr and sth = sin theta_i at the node.
+
+        What does not depend on beta_r is in wk (:meth:`_hull_work`): the halves (L/2) k and
+        (B/2) k, the weights (a, a k). u and v are one (2, n) array, so one sin, cos and
+        reciprocal serve both; the results go into one array R = [g(u), sinc u, sinc v, g(v)],
+        so (L^2 g(u), B^2 sinc u) x (sinc v, g(v)) is two calls. The series of :func:`_sinc_g`
+        (|u| < 1e-2) is decided from constants: k is ascending (the frequencies are), so the
+        series arguments of a row are a prefix (:func:`_small_prefix`), and only that prefix is
+        evaluated by the series, sinc and g together. Element for element the operations and
+        their order are those of :func:`hull_factors` and the einsum of the weighted sums, so
+        the result is the same to the last bit (tests/test_perf_fastpaths.py)."""
+        hk, cs, halves, lb2, den, aak, d_series = wk
+        cs[0, 0] = cbr
+        cs[1, 0] = sbr
+        uv = hk * cs  # u = (L/2) k cos beta_r (row 0), v = (B/2) k sin beta_r (row 1)
+        R = np.empty((4, uv.shape[1]))
+        series = []
+        if halves is None:  # not ascending (never, with the stratified frequencies): the masks of _sinc_g
+            R[1:3], R[0::3] = _sinc_g(uv)
         else:
+            for r, c in ((0, abs(cbr)), (1, abs(sbr))):
+                ns = _small_prefix(halves[r], c)
+                if ns:
+                    seg = uv[r, :ns]
+                    series.append((r, ns, seg * seg))  # u^2 of the series
+                    if halves[r][0] * c < 1e-150:  # as _sinc_g: no closed form at u ~ 0 (1/u, 1/u^2 overflow)
+                        seg[...] = 1.0
             inv = 1.0 / uv
-            sg = np.sin(uv) * inv
-            gg = 3.0 * (sg - np.cos(uv)) * inv * inv
-        su, sv, gu, gv = sg[0], sg[1], gg[0], gg[1]
-        F = su * sv
-        Gf = (l2 * gu * sv - b2 * su * gv) / den
-        sth = self.sin_theta(times)
-        return (np.einsum("ij,ij->i", sth, F * self.a).tolist(),
-                np.einsum("ij,ij->i", sth, Gf * self.ak).tolist())
+            sg = np.multiply(np.sin(uv), inv, out=R[1:3])  # sinc u, sinc v
+            gg = sg - np.cos(uv)
+            gg *= 3.0
+            gg *= inv
+            np.multiply(gg, inv, out=R[0::3])  # g(u), g(v) = 3 (sinc - cos) / u^2
+        for r, ns, u2 in series:  # 1 - u^2/6 + u^4/120 and 1 - u^2/10 + u^4/280 (rows sinc, g)
+            p = 1.0 - u2 / d_series[0] + (u2 * u2) / d_series[1]
+            if r:
+                R[2:4, :ns] = p  # sinc v, g(v)
+            else:
+                R[1::-1, :ns] = p  # sinc u, g(u)
+        T = lb2 * R[0:2]  # L^2 g(u), B^2 sinc u
+        T *= R[2:4]  # L^2 g(u) sinc v, B^2 sinc u g(v)
+        FG = np.empty_like(T)
+        np.multiply(R[1], R[2], out=FG[0])  # F (W3a)
+        np.subtract(T[0], T[1], out=FG[1])
+        FG[1] /= den  # G (W3b)
+        FG *= aak  # a F, a k G
+        d, s = np.einsum("j,kj->k", sth, FG).tolist()
+        return d, s
+
+    def _hull_work(self, length: float, beam: float):
+        """The beta_r-independent part of :meth:`_hull_node` (rad, m, m^2)."""
+        halves = (0.5 * length * self.k, 0.5 * beam * self.k)  # rad, u and v at cos, sin beta_r = 1
+        lists = tuple(h.tolist() for h in halves)
+        if any(x[i] > x[i + 1] for x in lists for i in range(self.n - 1)):
+            lists = None
+        return (np.stack(halves), np.empty((2, 1)), lists, np.array([[length**2], [beam**2]]),
+                length**2 - beam**2, np.stack((self.a, self.ak)),
+                (np.array([[6.0], [10.0]]), np.array([[120.0], [280.0]])))
 
     def sin_theta(self, times) -> np.ndarray:
         """sin(theta_i) of every component at each time: shape (len(times), n), by the same
