@@ -181,3 +181,41 @@ def test_a_small_but_not_round_off_step_is_still_refused(fmu_dir, name):
         with pytest.raises(FMICallException):
             f.step(1e-6 * h)
         assert any("Ts" in m for m in f.messages), f.messages
+
+
+def _import_bundle(root: Path, modules: list[str], extra: str = "") -> str:
+    """Import bundled modules from an extracted FMU's resources in a fresh interpreter that
+    writes no caches of its own, with -v (which names every cache file it loads code from)."""
+    import os
+    import subprocess
+    import sys
+
+    code = f"import sys; sys.path.insert(0, {str(root / 'resources')!r})\n" + "".join(
+        f"import {m}\n" for m in modules) + extra
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+    out = subprocess.run([sys.executable, "-v", "-c", code], capture_output=True, text=True, env=env, check=True)
+    return out.stderr + out.stdout
+
+
+@pytest.mark.parametrize("name", ["vessel_plant", "mr_ekf", "dtvsc"])
+def test_bundled_modules_load_from_their_hash_checked_bytecode_wherever_extracted(fmu_dir, name, tmp_path):
+    """Every load extracts an FMU into a new folder; the bundled checked-hash caches (PEP 552)
+    are used there (not compiled again), and an edited source is compiled, never shadowed."""
+    fmu = _fmu(fmu_dir, name)
+    root = tmp_path / "x"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(root)
+        names = z.namelist()
+    pkg = next(n.split("/")[1] for n in names if n.startswith("resources/dpcosim_") and n.count("/") >= 2)
+    sources = [n for n in names if n.startswith(f"resources/{pkg}/") and n.endswith(".py")
+               and not n.endswith(f"{pkg}/__init__.py")]
+    assert sources and all(f"{Path(n).parent}/__pycache__/{Path(n).stem}." in "".join(names) for n in sources)
+    adapter = f"{pkg}.common.adapter"
+    log = _import_bundle(root, [adapter])
+    cached = [ln for ln in log.splitlines() if "code object from" in ln and pkg in ln]
+    assert any("adapter.cpython" in ln for ln in cached), log[-2000:]
+    # an edited source: its cache no longer matches, the source is what runs
+    src = root / "resources" / pkg / "common" / "adapter.py"
+    src.write_text(src.read_text() + "\nEDITED_AFTER_BUILD = 42\n")
+    log = _import_bundle(root, [adapter], f"print('edited', {adapter}.EDITED_AFTER_BUILD)\n")
+    assert "edited 42" in log

@@ -27,6 +27,8 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import importlib
+import importlib.util
+import marshal
 import os
 import shutil
 import subprocess
@@ -92,8 +94,11 @@ def _sources(name: str) -> list[tuple[Path, str]]:
 
 
 def source_hash(name: str) -> str:
+    """Content hash of what decides an FMU: the bundled sources, the versions and this
+    builder itself (a change to how the FMU is assembled makes existing builds stale)."""
     h = hashlib.sha256()
     h.update(f"dpcosim {DPCOSIM_VERSION} pythonfmu {pythonfmu.__version__}".encode())
+    h.update(Path(__file__).read_bytes())
     for f, arc in _sources(name):
         h.update(arc.encode())
         h.update(f.read_bytes())
@@ -361,6 +366,26 @@ def _binaries(name: str) -> tuple[list[tuple[str, bytes, str]], dict[str, int]]:
 # ---------------------------------------------------------------------------
 # the zip
 # ---------------------------------------------------------------------------
+def hash_pyc(source: bytes, filename: str) -> bytes:
+    """The bytecode cache of one module in the checked-hash form of PEP 552: magic number,
+    flags 0b11 (hash-based, checked), the source's importlib hash, the marshalled code.
+
+    A host extracts an FMU into a new folder at every load, so the usual timestamp caches are
+    never valid there and every module would be compiled again at every load. A checked-hash
+    cache stays valid wherever the file lands: the interpreter compares the hash of the .py
+    beside it and uses the cache only if the source is unchanged (an edited source is compiled
+    as usual). Another Python version ignores the file: its name carries this interpreter's
+    cache tag (``importlib.util.cache_from_source``)."""
+    code = compile(source, filename, "exec", dont_inherit=True)
+    return (importlib.util.MAGIC_NUMBER + (0b11).to_bytes(4, "little") + importlib.util.source_hash(source)
+            + marshal.dumps(code))
+
+
+def _pyc_arc(arc: str) -> str:
+    """Archive path of the bytecode cache of the source at archive path ``arc``."""
+    return importlib.util.cache_from_source(arc)
+
+
 def build_fmu(name: str, out_dir: Path | str = DEFAULT_OUT) -> Path:
     """Build ``<out_dir>/<name>.fmu`` and return its path."""
     if name not in FMU_SPECS:
@@ -412,8 +437,10 @@ def build_fmu(name: str, out_dir: Path | str = DEFAULT_OUT) -> Path:
         z.writestr(f"resources/{pkg}/__init__.py", f'"""dpcosim {name} bundle, sources {digest}"""\n')
         for f, arc in _sources(name):
             z.write(f, f"resources/{pkg}/{arc}")
+            z.writestr(_pyc_arc(f"resources/{pkg}/{arc}"), hash_pyc(f.read_bytes(), f"{pkg}/{arc}"))
         for f in sorted(rt.glob("*.py")):
             z.write(f, f"resources/pythonfmu/{f.name}")
+            z.writestr(_pyc_arc(f"resources/pythonfmu/{f.name}"), hash_pyc(f.read_bytes(), f"pythonfmu/{f.name}"))
         for arc, data, _note in binaries:
             z.writestr(arc, data)
         notes = "".join(f"{arc}: {note}\n" for arc, _data, note in binaries if note)
