@@ -179,6 +179,168 @@ def test_sliding_mode_law_per_dof_equals_the_vector_formula():
 
 
 # ---------------------------------------------------------------------------
+# controller: the step on plain floats against its vector form
+# ---------------------------------------------------------------------------
+def _vector_form_step(c, st, eta_hat, nu_hat, eta_ref, failed):
+    """One DTVSC sample in the vector form (numpy 3-vectors and the array interfaces
+    ReferenceGenerator.compute/commit, SlidingModeLaw.compute/commit,
+    ThrustAllocator.allocate): the readable reference of DtvscController.step. The
+    controller's own state is kept in ``st``; ``c`` lends its parts and their state."""
+    from fmus.common.geometry import wrap_angle
+
+    p = c.p
+    eta, eta_ref, nu_in = (np.asarray(v, float) for v in (eta_hat, eta_ref, nu_hat))
+    eta_in = eta.copy()
+    cs, sn = math.cos(eta[2]), math.sin(eta[2])
+    if p.nu_source == 1 and st["k"] == 0:
+        nu = np.zeros(3)
+    elif p.nu_source == 1:  # R(psi)^T (eta(k) - eta(k-1)) / Ts
+        de = eta - st["eta_prev"]
+        de[2] = wrap_angle(de[2])
+        nu = np.array([cs * de[0] + sn * de[1], -sn * de[0] + cs * de[1], de[2]]) / p.Ts
+    else:
+        nu = nu_in.copy()
+    if p.delay_predict:
+        eta, nu = c.predictor.predict(eta, nu)
+        cs, sn = math.cos(eta[2]), math.sin(eta[2])
+    eta_d, eta_d_dot, nu_star = c.ref.compute(eta, eta_ref)
+    lo = c.law.compute(nu, nu_star)
+    inc = c.K_I * p.Ts * st["e_prev"]
+    un = st["unmet_prev_n"]
+    inc = np.where((un != 0.0) & (np.sign(inc) == np.sign(un)), 0.0, inc)  # conditional integration
+    tau_I = np.clip(st["tau_I"] + inc, -c.tau_I_max, c.tau_I_max)  # (29), clamped
+    tau_c = c.Ginv @ lo.tau_star + np.array([cs * tau_I[0] + sn * tau_I[1], -sn * tau_I[0] + cs * tau_I[1], tau_I[2]])
+    a = c.alloc.allocate(tau_c, np.asarray(failed, bool), st["alpha_prev"])
+    e = eta_d - eta
+    e[2] = wrap_angle(e[2])
+    c.ref.commit(eta_d, eta_d_dot, nu_star)
+    c.law.commit(lo, lo.tau_n - c.G @ a.tau_unmet)  # anti-windup of (27)
+    c.predictor.commit(a.tau_ach)
+    u = np.zeros(3) if a.feasible else a.tau_unmet
+    st.update(k=st["k"] + 1, tau_I=tau_I, e_prev=e, eta_prev=eta_in, alpha_prev=a.alpha.copy(),
+              unmet_prev_n=np.array([cs * u[0] - sn * u[1], sn * u[0] + cs * u[1], u[2]]))
+    return dict(thrust=a.thrust, alpha=a.alpha, tau_c=tau_c, tau_ach=a.tau_ach, tau_unmet=a.tau_unmet, s=lo.s,
+                tau_eq=lo.tau_eq, tau_n=lo.tau_n, tau_I=tau_I, eta_d=eta_d, nu_d=nu_star, nu=nu, feasible=a.feasible)
+
+
+@pytest.mark.parametrize("variant", ["default", "nu_difference", "prefilter_delay", "fixed_thruster_irreversible"])
+def test_controller_step_on_floats_is_its_vector_form(variant):
+    """DtvscController.step (plain floats, numpy only for the matrix-vector products) gives
+    bit for bit what its vector form gives, sample after sample, through setpoint moves and
+    heading steps across +-180 deg, demands beyond the thrusters (the constrained stages of
+    the allocation, unmet force, anti-windup) and thruster failures coming and going."""
+    from fmus.common.reference import ReferenceParams
+    from fmus.common.vessel import Thruster, VesselParams
+    from fmus.dtvsc.controller import DtvscController, DtvscParams
+
+    kw = {}
+    if variant == "nu_difference":
+        kw = dict(nu_source=1)
+    elif variant == "prefilter_delay":
+        kw = dict(delay_predict=1, ref=ReferenceParams(mode=1, start=1, eta0=(0.5, -0.2, 3.0)))
+    elif variant == "fixed_thruster_irreversible":
+        kw = dict(reversible=False, vessel=VesselParams(thrusters=[Thruster(-0.789, 0.11, 21.9, True, 0.0),
+                                                                    Thruster(-0.789, -0.11, 21.9, True, 0.0),
+                                                                    Thruster(0.636, 0.0, 10.0, False, math.pi / 2)]))
+    fast, ref = DtvscController(DtvscParams(**kw)), DtvscController(DtvscParams(**kw))
+    st = dict(k=0, tau_I=np.zeros(3), e_prev=np.zeros(3), eta_prev=np.zeros(3), unmet_prev_n=np.zeros(3),
+              alpha_prev=ref.alloc.a0.copy())
+    constrained = []
+    solve = fast.alloc._constrained
+    fast.alloc._constrained = lambda *a: constrained.append(1) or solve(*a)
+    rng = np.random.default_rng(7)
+    eta, nu = np.array([0.0, 0.0, 3.1]), np.zeros(3)
+    target = [0.0, 0.0, 3.1]
+    unmet = failures = 0
+    for k in range(600):
+        if k % 60 == 0:  # a new setpoint: small and far moves, headings across +-pi
+            target = [float(rng.uniform(-3, 3)), float(rng.uniform(-3, 3)), float(rng.uniform(-math.pi, math.pi))]
+        failed = [bool(rng.random() < 0.3) if 200 <= k < 400 else False for _ in range(3)]
+        eta = eta + rng.normal(scale=[0.02, 0.02, 0.05])
+        nu = 0.9 * nu + rng.normal(scale=[0.01, 0.01, 0.005])
+        args = (eta.tolist(), nu.tolist(), list(target), failed)
+        o = fast.step(*args)
+        want = _vector_form_step(ref, st, *args)
+        for name, v in want.items():
+            assert np.array_equal(getattr(o, name), v), (k, name, getattr(o, name), v)
+        unmet += not o.feasible
+        failures += any(failed)
+    assert len(constrained) > 20 and unmet > 10 and failures > 50
+
+
+@pytest.mark.parametrize("mode", [0, 1])
+def test_reference_on_floats_is_its_vector_form(mode):
+    """ReferenceGenerator.compute_floats/commit_floats give bit for bit what compute/commit
+    (18)-(21) give, with both bounds (20), (21) active and the heading error wrapped."""
+    from fmus.common.geometry import wrap_angle
+    from fmus.common.reference import ReferenceGenerator, ReferenceParams
+
+    p = ReferenceParams(mode=mode)
+    a, b = ReferenceGenerator(p), ReferenceGenerator(p)
+    rng = np.random.default_rng(3)
+    star = [1.0, -2.0, 3.0]
+    clipped = 0
+    for k in range(300):
+        if k % 50 == 0:
+            star = [float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), float(rng.uniform(-math.pi, math.pi))]
+        eta = rng.normal(scale=[1.0, 1.0, 2.0])
+        eta_d, v, nu, e = a.compute_floats(eta.tolist(), star)
+        want = b.compute(eta, np.array(star))
+        for got, w in zip((eta_d, v, nu), want):
+            assert np.array_equal(np.array(got), w)
+        we = want[0] - eta
+        we[2] = wrap_angle(we[2])
+        assert np.array_equal(np.array(e), we)
+        clipped += int(np.sum(np.abs(np.array(nu) - np.array(b.nu_star)) >= b.rho_star * (1 - 1e-12)))
+        a.commit_floats(eta_d, v, nu)
+        b.commit(*want)
+    assert clipped > 50
+
+
+def test_sliding_mode_law_on_floats_is_its_vector_form():
+    """SlidingModeLaw.compute_floats/commit_floats give bit for bit what compute/commit
+    (23)-(27) give, from the first sample on, inside and outside the band."""
+    from fmus.dtvsc.law import SlidingModeLaw
+
+    F = np.array([[0.9, 0.01, 0.0], [0.0, 0.8, 0.02], [0.0, 0.03, 0.7]])
+    args = (F, [0.2, 0.1, -0.1], [0.05, 0.0, 0.02], [0.5, -0.3, 0.9], [0.01, 0.02, 0.005])
+    a, b = SlidingModeLaw(*args), SlidingModeLaw(*args)
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        nu, nu_s = rng.normal(scale=0.02, size=3), rng.normal(scale=0.02, size=3)
+        got = a.compute_floats(nu.tolist(), nu_s.tolist())
+        o = b.compute(nu, nu_s)
+        for g, w in zip(got, (o.tau_star, o.tau_eq, o.tau_n, o.s, o.dnu)):
+            assert np.array_equal(np.array(g), w)
+        applied = o.tau_n - 0.1 * o.s  # as the controller's anti-windup hands it over
+        a.commit_floats(got[4], applied.tolist())
+        b.commit(o, applied)
+
+
+def test_allocation_cache_per_failure_pattern_is_a_fresh_allocation():
+    """The structures cached per failure pattern give what a fresh allocator gives, as the
+    pattern changes back and forth (also all failed), bit for bit."""
+    from fmus.common.allocation import AllocatorConfig, ThrustAllocator
+    from fmus.common.vessel import VesselParams
+
+    vp = VesselParams()
+    cfg = AllocatorConfig(vp.x, vp.y, vp.f_max, vp.azimuth, vp.alpha0, slew_step=0.1)
+    kept = ThrustAllocator(cfg)
+    rng = np.random.default_rng(9)
+    prev = vp.alpha0.copy()
+    for _ in range(200):
+        failed = rng.random(3) < 0.4
+        tau = rng.uniform(-1.0, 1.0, 3) * np.array([20.0, 20.0, 8.0])
+        r1 = kept.allocate(tau, failed, prev)
+        r2 = ThrustAllocator(cfg).allocate(tau, failed, prev)
+        for f in ("thrust", "alpha", "tau_ach", "tau_unmet"):
+            assert np.array_equal(getattr(r1, f), getattr(r2, f))
+        assert (r1.feasible, r1.stage) == (r2.feasible, r2.stage)
+        assert np.all(r1.thrust[failed] == 0.0)
+        prev = r1.alpha
+
+
+# ---------------------------------------------------------------------------
 # filter: the degree-8 Taylor of the Van Loan matrix (a round-off-level change)
 # ---------------------------------------------------------------------------
 def _van_loan(rng, m, a_norm, g_scale):

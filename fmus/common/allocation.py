@@ -62,7 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from .geometry import thruster_matrix, wrap_angle
+from .geometry import wrap_angle
 from .errors import ParameterError
 
 TINY = 1e-9  # relative: forces below TINY*f_max count as zero
@@ -113,12 +113,17 @@ class ThrustAllocator:
         self.az = np.asarray(cfg.azimuth, bool)
         self.a0 = np.asarray(cfg.alpha0, float)
         self._az_l, self._a0_l, self._fmax_l = self.az.tolist(), self.a0.tolist(), self.fmax.tolist()
+        self._x_l, self._y_l = self.x.tolist(), self.y.tolist()
+        self._fixed_i = [i for i in range(self.n) if not self._az_l[i]]
         self.Q = np.array([1.0, 1.0, cfg.q_N])
         # residual scale: total capacity in force and moment
         arm = np.maximum(np.hypot(self.x, self.y), 1e-3)
         self.scale = np.array([self.fmax.sum(), self.fmax.sum(), (self.fmax * arm).sum()])
         self._scale_l = self.scale.tolist()
         self._cache: dict[tuple, tuple] = {}
+        self._feas_l = [cfg.feas_tol * max(v, 1.0) for v in self._scale_l]  # |unmet_i| below this: tau_c met
+        self._tiny_l = [TINY * f for f in self._fmax_l]
+        self._by_failed: dict[tuple, tuple] = {}  # failed pattern -> _structure(working)
 
     # -- extended thrust model ------------------------------------------
     def _structure(self, working: tuple):
@@ -145,25 +150,24 @@ class ThrustAllocator:
         owner = np.array(owner, int)
         Bs = B * cap  # columns scaled: z = cap * y, objective |y|^2 = sum (z/f_max)^2
         P = np.linalg.pinv(Bs) if B.shape[1] else np.zeros((0, 3))
-        hit = (B, cap, owner, Bs, P, cap.tolist(), owner.tolist())  # + plain-float copies for stage 1
+        owner_l = owner.tolist()
+        pairs = [j for j in range(len(owner_l)) if self._az_l[owner_l[j]] and (j == 0 or owner_l[j - 1] != owner_l[j])]
+        singles = [j for j in range(len(owner_l)) if not self._az_l[owner_l[j]]]
+        hit = (B, cap, owner, Bs, P, cap.tolist(), owner_l, pairs, singles)  # + plain-float copies for stage 1
         self._cache[key] = hit
         return hit
 
-    def _limits_ok(self, y: list, owner: list, tol: float = 1e-12) -> bool:
-        """y is z/f_max (dimensionless); plain floats."""
-        j = 0
-        az = self._az_l
-        while j < len(y):
-            i = owner[j]
-            if az[i]:
-                if y[j] * y[j] + y[j + 1] * y[j + 1] > (1.0 + tol) ** 2:
-                    return False
-                j += 2
-            else:
-                lo = -1.0 if self.cfg.reversible else 0.0
-                if y[j] < lo - tol or y[j] > 1.0 + tol:
-                    return False
-                j += 1
+    def _limits_ok(self, y: list, pairs: list, singles: list, tol: float = 1e-12) -> bool:
+        """y is z/f_max (dimensionless), plain floats; pairs: index j of each azimuth's
+        (F_x, F_y) pair in y, singles: index of each fixed thruster's variable."""
+        lim = (1.0 + tol) ** 2
+        for j in pairs:
+            if y[j] * y[j] + y[j + 1] * y[j + 1] > lim:
+                return False
+        lo = -1.0 if self.cfg.reversible else 0.0
+        for j in singles:
+            if y[j] < lo - tol or y[j] > 1.0 + tol:
+                return False
         return True
 
     def _project(self, y: np.ndarray, owner: np.ndarray) -> np.ndarray:
@@ -215,34 +219,56 @@ class ThrustAllocator:
         tau = np.asarray(tau, float)
         n = self.n
         failed = np.zeros(n, bool) if failed is None else np.asarray(failed, bool)[:n]
-        alpha_prev = self.a0.copy() if alpha_prev is None else np.asarray(alpha_prev, float)[:n]
-        working = tuple(bool(not f) for f in failed)
-        B, cap, owner, Bs, P, cap_l, owner_l = self._structure(working)
-        tol = self.cfg.feas_tol
+        alpha_prev = self.a0 if alpha_prev is None else np.asarray(alpha_prev, float)[:n]
+        thrust, alpha, tau_ach, unmet, feasible, stage = self.allocate_floats(tau.tolist(), failed.tolist(),
+                                                                              alpha_prev.tolist())
+        return AllocationResult(np.array(thrust), np.array(alpha), np.array(tau_ach), np.array(unmet), feasible, stage)
+
+    def allocate_floats(self, tl: list, failed: list, alpha_prev: list) -> tuple:
+        """:meth:`allocate` on plain floats: tau as 3 floats, failed as n bools, alpha_prev as
+        n floats; returns (thrust, alpha, tau_ach, tau_unmet) as lists, feasible, stage.
+
+        Stage 1 is the common case (nothing saturates): it runs on plain floats (element
+        for element the same operations as numpy's, so the same doubles); the
+        matrix-vector products stay in numpy (BLAS sums in its own order), and the
+        constrained stages work on arrays."""
+        key = tuple(failed)
+        hit = self._by_failed.get(key)
+        if hit is None:
+            hit = self._by_failed[key] = self._structure(tuple(not f for f in failed))
+        B, cap, owner, Bs, P, cap_l, owner_l, pairs, singles = hit
+        t0, t1, t2 = tl
+        s0, s1, s2 = self._scale_l
         stage = 0
-        # Stage 1 is the common case (nothing saturates): its checks run on plain floats
-        # (element for element the same operations as numpy's, so the same doubles; only
-        # the matrix-vector products stay in numpy), the constrained stages on arrays.
-        tl, sc = tau.tolist(), self._scale_l
-        if B.shape[1]:
-            y = P @ tau
+        if owner_l:
+            y = P.dot(tl)
             yl = y.tolist()
-            r = (Bs @ y).tolist()
-            res = max(abs((r[i] - tl[i]) / sc[i]) for i in range(3))
-            if self._limits_ok(yl, owner_l) and res <= 1e-12 * (1.0 + max(abs(tl[i] / sc[i]) for i in range(3))):
+            r0, r1, r2 = Bs.dot(y).tolist()
+            # residual within 1e-12 (1 + max_i |tau_i / scale_i|) in every component, and no limit
+            # exceeded (conditional expressions: builtin max() costs more than the arithmetic)
+            a0, a1, a2 = abs(t0 / s0), abs(t1 / s1), abs(t2 / s2)
+            tol_r = 1e-12 * (1.0 + (a0 if a0 >= a1 and a0 >= a2 else (a1 if a1 >= a2 else a2)))
+            if (abs((r0 - t0) / s0) <= tol_r and abs((r1 - t1) / s1) <= tol_r and abs((r2 - t2) / s2) <= tol_r
+                    and self._limits_ok(yl, pairs, singles)):
                 stage = 1
                 z = [c * v for c, v in zip(cap_l, yl)]
             else:
+                tau = np.array(tl)
                 y, stage = self._constrained(tau, tau / self.scale, y, Bs, owner)
                 z = (cap * y).tolist()
         else:
             z = []
-        thrust, alpha = self._to_commands(z, owner_l, failed, alpha_prev)
-        tau_ach = thruster_matrix(alpha, self.x, self.y) @ thrust
-        unmet = tau - tau_ach
-        ul = unmet.tolist()
-        feasible = all(abs(ul[i]) <= tol * max(sc[i], 1.0) for i in range(3))
-        return AllocationResult(thrust, alpha, tau_ach, unmet, feasible, stage)
+        thrust, alpha = self._to_commands(z, owner_l, alpha_prev)
+        # tau_ach = T(alpha) thrust, (6); T on plain floats as in geometry.thruster_matrix, made
+        # from one flat list (cheaper than from nested lists)
+        c = [math.cos(a) for a in alpha]
+        s = [math.sin(a) for a in alpha]
+        T = np.array(c + s + [xi * si - yi * ci for xi, yi, ci, si in zip(self._x_l, self._y_l, c, s)])
+        a0, a1, a2 = tau_ach = T.reshape(3, self.n).dot(thrust).tolist()
+        unmet = [t0 - a0, t1 - a1, t2 - a2]
+        f0, f1, f2 = self._feas_l
+        feasible = abs(unmet[0]) <= f0 and abs(unmet[1]) <= f1 and abs(unmet[2]) <= f2
+        return thrust, alpha, tau_ach, unmet, feasible, stage
 
     def _rpi(self, tau, Bs, owner):
         """Redistributed weighted pseudo-inverse (Johansen & Fossen 2013 §3.2):
@@ -303,36 +329,37 @@ class ThrustAllocator:
         y3 = self._project(r3.x, owner) if np.all(np.isfinite(r3.x)) else y2
         return (y3 if cost(y3) < cost(y2) else y2), 4
 
-    def _to_commands(self, z, owner, failed, alpha_prev):
-        """Thrust and angle commands from the extended-thrust variables z (N); plain floats
-        (z: list), the same operations as on arrays."""
-        n = self.n
-        thrust = [0.0] * n
-        alpha = alpha_prev.tolist()
-        az, a0, fmax = self._az_l, self._a0_l, self._fmax_l
-        for i in range(n):
-            if not az[i]:
-                alpha[i] = a0[i]
-        ap = alpha_prev.tolist()
+    def _to_commands(self, z: list, owner: list, alpha_prev: list) -> tuple[list, list]:
+        """Thrust and angle commands (lists) from the extended-thrust variables z (N); plain
+        floats, the same operations as on arrays (min(max(x, lo), hi) written out as
+        conditional expressions, the same value). A failed thruster has no variable in
+        z: 0 thrust at its last angle."""
+        thrust = [0.0] * self.n
+        alpha = list(alpha_prev[:self.n])
+        az, a0, fmax, tiny = self._az_l, self._a0_l, self._fmax_l, self._tiny_l
+        for i in self._fixed_i:
+            alpha[i] = a0[i]
+        ap = alpha_prev
         j = 0
         rev = self.cfg.reversible
         slew = self.cfg.slew_step
+        half_pi = 0.5 * math.pi
         while j < len(z):
             i = owner[j]
             if az[i]:
                 fx, fy = z[j], z[j + 1]
-                mag = min(math.hypot(fx, fy), fmax[i])
-                if mag <= TINY * fmax[i]:
-                    thrust[i] = 0.0
-                else:
+                mag = math.hypot(fx, fy)
+                if fmax[i] < mag:
+                    mag = fmax[i]
+                if mag > tiny[i]:  # else: no thrust, the previous angle kept
                     a = math.atan2(fy, fx)
-                    if rev and abs(wrap_angle(a - ap[i])) > 0.5 * math.pi:
-                        alpha[i] = wrap_angle(a + math.pi)
-                        thrust[i] = -mag
-                    else:
-                        alpha[i] = a
-                        thrust[i] = mag
-                    d = wrap_angle(alpha[i] - ap[i])
+                    d = wrap_angle(a - ap[i])
+                    if rev and abs(d) > half_pi:
+                        a = wrap_angle(a + math.pi)
+                        mag = -mag
+                        d = wrap_angle(a - ap[i])
+                    alpha[i] = a
+                    thrust[i] = mag
                     if abs(d) > slew:
                         # slew-limited: turn as far as the thruster can in one
                         # sample and give the force component along that direction
@@ -344,7 +371,4 @@ class ThrustAllocator:
                 lo = -fmax[i] if rev else 0.0
                 thrust[i] = min(max(z[j], lo), fmax[i])
                 j += 1
-        for i, f in enumerate(failed.tolist()):
-            if f:
-                thrust[i] = 0.0
-        return np.array(thrust), np.array(alpha)
+        return thrust, alpha

@@ -237,21 +237,33 @@ def reference_start_values(params) -> dict:
     return dict(start=int(params["ref.start"]), eta0=tuple(float(params[f"ref.eta0.{d}"]) for d in ("n", "e", "psi")))
 
 
+def _floats3(v) -> list:
+    """A 3-vector as a list of plain floats (the generator's state representation)."""
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+
+
 class ReferenceGenerator:
     """State: eta_d (m, m, rad), eta_d_dot (earth frame, m/s, m/s, rad/s),
-    nu* of the last sample (body frame). Deep-copyable (plain arrays).
-    ``p`` must already be resolved (:meth:`ReferenceParams.resolved`) if it
-    derives its bounds."""
+    nu* of the last sample (body frame), each a list of 3 plain floats.
+    Deep-copyable. ``p`` must already be resolved (:meth:`ReferenceParams.resolved`)
+    if it derives its bounds.
+
+    Two equivalent interfaces: :meth:`compute` / :meth:`commit` on numpy arrays (the
+    readable vector form), :meth:`compute_floats` / :meth:`commit_floats` on lists of
+    plain floats (the controller's per-sample path: the same operations element for
+    element, so the same doubles, without numpy's per-call cost on 3-vectors;
+    tests/test_perf_fastpaths.py checks them against each other bit for bit)."""
 
     def __init__(self, p: ReferenceParams):
         self.p = p.validate()
         self.Kp = np.asarray(p.Kp, float)
         self.V = np.asarray(p.V, float)
         self.rho_star = np.asarray(p.rho_star, float)
+        self._Kp_l, self._V_l, self._rho_star_l = self.Kp.tolist(), self.V.tolist(), self.rho_star.tolist()
         self.started = False
-        self.eta_d = np.zeros(3)
-        self.eta_d_dot = np.zeros(3)
-        self.nu_star = np.zeros(3)
+        self.eta_d = [0.0, 0.0, 0.0]
+        self.eta_d_dot = [0.0, 0.0, 0.0]
+        self.nu_star = [0.0, 0.0, 0.0]
 
     # -- pre-filter reference model (mode 1) --------------------------------
     @staticmethod
@@ -300,6 +312,51 @@ class ReferenceGenerator:
         raw = np.clip(raw, -self.V, self.V)  # (21)
         return nu_star_prev + np.clip(raw - nu_star_prev, -self.rho_star, self.rho_star)  # (20)
 
+    def _reference_velocity_floats(self, eta_d: list, eta_d_dot: list, eta_hat: list, nu_star_prev: list):
+        """:meth:`reference_velocity` on plain floats: w = eta_d_dot + K e, e = eta_d - eta_hat
+        (heading wrapped), nu*_raw = R(psi)^T w (2), clipped to V (21), its change to rho*
+        (20); np.clip(x, lo, hi) = min(max(x, lo), hi) written out as conditional
+        expressions (the same value). Returns (nu*, e)."""
+        K0, K1, K2 = self._Kp_l
+        V0, V1, V2 = self._V_l
+        q0, q1, q2 = self._rho_star_l
+        p0, p1, p2 = nu_star_prev
+        e = [eta_d[0] - eta_hat[0], eta_d[1] - eta_hat[1], wrap_angle(eta_d[2] - eta_hat[2])]
+        w0 = eta_d_dot[0] + K0 * e[0]
+        w1 = eta_d_dot[1] + K1 * e[1]
+        w2 = eta_d_dot[2] + K2 * e[2]
+        c, s = math.cos(eta_hat[2]), math.sin(eta_hat[2])
+        r0, r1, r2 = c * w0 + s * w1, -s * w0 + c * w1, w2  # R(psi)^T w
+        r0 = -V0 if -V0 > r0 else (V0 if V0 < r0 else r0)  # (21)
+        r1 = -V1 if -V1 > r1 else (V1 if V1 < r1 else r1)
+        r2 = -V2 if -V2 > r2 else (V2 if V2 < r2 else r2)
+        d0, d1, d2 = r0 - p0, r1 - p1, r2 - p2  # (20)
+        d0 = -q0 if -q0 > d0 else (q0 if q0 < d0 else d0)
+        d1 = -q1 if -q1 > d1 else (q1 if q1 < d1 else d1)
+        d2 = -q2 if -q2 > d2 else (q2 if q2 < d2 else d2)
+        return [p0 + d0, p1 + d1, p2 + d2], e
+
+    def compute_floats(self, eta_hat: list, eta_star: list) -> tuple[list, list, list, list]:
+        """:meth:`compute` on lists of plain floats; returns lists (eta_d, eta_d_dot, nu*, e),
+        e = eta_d - eta_hat with the heading error wrapped (what (29) integrates)."""
+        if not self.started:
+            eta_d0 = [float(v) for v in self.p.eta0] if self.p.start == 1 else list(eta_hat)
+            eta_d0[2] = wrap_angle(eta_d0[2])
+            v0, nu0 = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        else:
+            eta_d0, v0, nu0 = self.eta_d, self.eta_d_dot, self.nu_star
+        if self.p.mode == MODE_DIRECT:
+            eta_d = [eta_star[0], eta_star[1], wrap_angle(eta_star[2])]
+            v = [0.0, 0.0, 0.0]
+        else:
+            eta_d, v = self.advance_model(np.array(eta_d0), np.array(v0), eta_star)
+            eta_d, v = eta_d.tolist(), v.tolist()
+        nu, e = self._reference_velocity_floats(eta_d, v, eta_hat, nu0)
+        return eta_d, v, nu, e
+
+    def commit_floats(self, eta_d: list, eta_d_dot: list, nu_star: list) -> None:
+        self.eta_d, self.eta_d_dot, self.nu_star, self.started = eta_d, eta_d_dot, nu_star, True
+
     def compute(self, eta_hat, eta_star):
         """One sample, without changing the state: returns (eta_d(k),
         eta_d_dot(k), nu*(k)). Direct form: eta_d = eta* (wrapped), eta_d_dot = 0.
@@ -311,7 +368,7 @@ class ReferenceGenerator:
             eta_d0[2] = wrap_angle(eta_d0[2])
             v0, nu0 = np.zeros(3), np.zeros(3)
         else:
-            eta_d0, v0, nu0 = self.eta_d, self.eta_d_dot, self.nu_star
+            eta_d0, v0, nu0 = np.array(self.eta_d), np.array(self.eta_d_dot), np.array(self.nu_star)
         if self.p.mode == MODE_DIRECT:
             eta_d = eta_star.copy()
             eta_d[2] = wrap_angle(eta_d[2])
@@ -321,7 +378,7 @@ class ReferenceGenerator:
         return eta_d, v, self.reference_velocity(eta_d, v, eta_hat, nu0)
 
     def commit(self, eta_d, eta_d_dot, nu_star) -> None:
-        self.eta_d, self.eta_d_dot, self.nu_star, self.started = eta_d, eta_d_dot, nu_star, True
+        self.commit_floats(_floats3(eta_d), _floats3(eta_d_dot), _floats3(nu_star))
 
     def step(self, eta_hat, eta_star):
         """compute() and commit(); returns (eta_d, eta_d_dot, nu*)."""

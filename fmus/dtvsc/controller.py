@@ -154,6 +154,8 @@ def band(p: DtvscParams, F, G) -> tuple[np.ndarray, dict]:
 
 @dataclass
 class ControllerOutput:
+    """One sample's results; the vectors are views of one array made by the step."""
+
     thrust: np.ndarray  # N, per thruster in use
     alpha: np.ndarray  # rad
     tau_c: np.ndarray  # N, N, N.m  (30)
@@ -169,9 +171,20 @@ class ControllerOutput:
     feasible: bool
 
 
-def _sign(v: float) -> float:
-    """np.sign for one float (0.0 for 0, nan for nan)."""
-    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else (0.0 if v == 0.0 else v))
+def _vector3(v, name: str) -> list:
+    """An input 3-vector as 3 finite plain floats; InputError naming it otherwise."""
+    if type(v) is list and len(v) == 3:  # the adapter's input slices
+        try:
+            a, b, c = float(v[0]), float(v[1]), float(v[2])
+        except (TypeError, ValueError):
+            pass
+        else:
+            if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
+                return [a, b, c]
+    arr = np.asarray(v, float)
+    if arr.shape != (3,) or not all(math.isfinite(x) for x in arr.tolist()):
+        raise InputError(f"'{name}' must be 3 finite values, got {arr!r}")
+    return arr.tolist()
 
 
 class DtvscController:
@@ -191,77 +204,87 @@ class DtvscController:
         self.K_I = np.asarray(p.K_I, float)
         self.tau_I_max = np.asarray(p.tau_I_max, float)
         self._K_I_l, self._tau_I_max_l = self.K_I.tolist(), self.tau_I_max.tolist()
-        # state
+        # state, plain floats (lists of 3, or one per thruster)
         self.k = 0
-        self.tau_I = np.zeros(3)
-        self.e_prev = np.zeros(3)  # eta_d(k-1) - eta(k-1), heading wrapped
-        self.eta_prev = np.zeros(3)
-        self.unmet_prev_n = np.zeros(3)  # R(psi) tau_unmet of the last sample (earth frame)
-        self.alpha_prev = vp.alpha0.copy()
+        self.tau_I = [0.0, 0.0, 0.0]
+        self.e_prev = [0.0, 0.0, 0.0]  # eta_d(k-1) - eta(k-1), heading wrapped
+        self.eta_prev = [0.0, 0.0, 0.0]
+        self.unmet_prev_n = [0.0, 0.0, 0.0]  # R(psi) tau_unmet of the last sample (earth frame)
+        self.alpha_prev = np.asarray(vp.alpha0, float).tolist()
 
     def step(self, eta_hat, nu_hat, eta_ref, failed=None) -> ControllerOutput:
         """One sample from the inputs at t (see module doc). eta_hat, eta_ref:
         [n (m), e (m), psi (rad)]; nu_hat: [u, v (m/s), r (rad/s)]; failed:
-        bool per thruster."""
+        bool per thruster.
+
+        On plain floats throughout (3-vectors: numpy's per-call cost exceeds the
+        arithmetic); only the matrix-vector products stay in numpy, so every double is
+        the one the vector form gives (tests/test_perf_fastpaths.py replays the vector
+        form of this step against it)."""
         p = self.p
-        eta = np.asarray(eta_hat, float)
-        eta_ref = np.asarray(eta_ref, float)
-        nu_in = np.asarray(nu_hat, float)
-        for name, arr in (("eta_hat", eta), ("nu_hat", nu_in), ("eta_ref", eta_ref)):
-            if arr.shape != (3,) or not all(math.isfinite(v) for v in arr.tolist()):
-                raise InputError(f"'{name}' must be 3 finite values, got {arr!r}")
-        psi = float(eta[2])
+        eta = _vector3(eta_hat, "eta_hat")
+        nu_in = _vector3(nu_hat, "nu_hat")
+        eta_ref = _vector3(eta_ref, "eta_ref")
+        psi = eta[2]
         c, s_ = math.cos(psi), math.sin(psi)
         eta_in = eta
         if p.nu_source == 1:
             if self.k == 0:
-                nu = np.zeros(3)
-            else:
-                de = eta - self.eta_prev
-                de[2] = wrap_angle(de[2])
-                nu = np.array([c * de[0] + s_ * de[1], -s_ * de[0] + c * de[1], de[2]]) / p.Ts
+                nu = [0.0, 0.0, 0.0]
+            else:  # R(psi)^T (eta(k) - eta(k-1)) / Ts, heading difference wrapped
+                e0, e1, e2 = self.eta_prev
+                d0, d1, d2 = eta[0] - e0, eta[1] - e1, wrap_angle(eta[2] - e2)
+                nu = [(c * d0 + s_ * d1) / p.Ts, (-s_ * d0 + c * d1) / p.Ts, d2 / p.Ts]
         else:
-            nu = nu_in.copy()
+            nu = nu_in
         if p.delay_predict:  # feedback moved over the loop's extra delay (fmus/common/delay.py)
-            eta, nu = self.predictor.predict(eta, nu)
-            psi = float(eta[2])
+            eta_p, nu_p = self.predictor.predict(eta, nu)
+            eta, nu = eta_p.tolist(), nu_p.tolist()
+            psi = eta[2]
             c, s_ = math.cos(psi), math.sin(psi)
 
-        eta_d, eta_d_dot, nu_star = self.ref.compute(eta, eta_ref)
-        lo = self.law.compute(nu, nu_star)
+        eta_d, eta_d_dot, nu_star, e = self.ref.compute_floats(eta, eta_ref)  # e = eta_d - eta, heading wrapped
+        tau_star, tau_eq, tau_n, s, dnu = self.law.compute_floats(nu, nu_star)
 
-        # integral action (29) with clamp and conditional integration; plain floats, the
-        # same operations as on 3-vectors (np.sign, np.where, np.clip)
+        # integral action (29) with clamp and conditional integration: per component
+        # np.sign(inc) == np.sign(unmet) with unmet != 0, and np.clip, on plain floats
         Ts = p.Ts
         tau_I = []
-        for ki, ep, un, ti, tmax in zip(self._K_I_l, self.e_prev.tolist(), self.unmet_prev_n.tolist(),
-                                        self.tau_I.tolist(), self._tau_I_max_l):
+        for ki, ep, un, ti, tmax in zip(self._K_I_l, self.e_prev, self.unmet_prev_n, self.tau_I, self._tau_I_max_l):
             inc = ki * Ts * ep
-            if un != 0.0 and _sign(inc) == _sign(un):
+            if (inc > 0.0 and un > 0.0) or (inc < 0.0 and un < 0.0):
                 inc = 0.0
-            tau_I.append(min(max(ti + inc, -tmax), tmax))
-        tau_I = np.array(tau_I)
+            t = ti + inc
+            tau_I.append(-tmax if -tmax > t else (tmax if tmax < t else t))
 
-        tau_sm = self.Ginv @ lo.tau_star
-        t0, t1, t2 = tau_I.tolist()
-        tau_c = tau_sm + np.array([c * t0 + s_ * t1, -s_ * t0 + c * t1, t2])  # (30), reading notes
+        t0, t1, t2 = tau_I
+        m0, m1, m2 = self.Ginv.dot(tau_star).tolist()
+        tau_c = [m0 + (c * t0 + s_ * t1), m1 + (-s_ * t0 + c * t1), m2 + t2]  # (30), reading notes
 
         nf = self.alloc.n
-        fl = np.zeros(nf, bool) if failed is None else np.asarray(failed, bool)[:nf]
-        a = self.alloc.allocate(tau_c, fl, self.alpha_prev)
+        if failed is None:
+            fl = [False] * nf
+        elif type(failed) is list:
+            fl = [bool(f) for f in failed[:nf]]
+        else:
+            fl = np.asarray(failed, bool)[:nf].tolist()
+        thrust, alpha, tau_ach, unmet, feasible, _ = self.alloc.allocate_floats(tau_c, fl, self.alpha_prev)
 
         # commit (atomic: nothing above changed the state)
-        e = eta_d - eta
-        e[2] = wrap_angle(e[2])
-        self.ref.commit(eta_d, eta_d_dot, nu_star)
-        self.law.commit(lo, lo.tau_n - self.G @ a.tau_unmet)
+        self.ref.commit_floats(eta_d, eta_d_dot, nu_star)
+        g0, g1, g2 = self.G.dot(unmet).tolist()
+        self.law.commit_floats(dnu, [tau_n[0] - g0, tau_n[1] - g1, tau_n[2] - g2])
         self.tau_I = tau_I
         self.e_prev = e
-        self.eta_prev = eta_in.copy()
-        self.predictor.commit(a.tau_ach)
-        u0, u1, u2 = a.tau_unmet.tolist() if not a.feasible else (0.0, 0.0, 0.0)
-        self.unmet_prev_n = np.array([c * u0 - s_ * u1, s_ * u0 + c * u1, u2])
-        self.alpha_prev = a.alpha.copy()
+        self.eta_prev = eta_in
+        self.predictor.commit(tau_ach)
+        u0, u1, u2 = unmet if not feasible else (0.0, 0.0, 0.0)
+        self.unmet_prev_n = [c * u0 - s_ * u1, s_ * u0 + c * u1, u2]
+        self.alpha_prev = alpha
         self.k += 1
-        return ControllerOutput(a.thrust, a.alpha, tau_c, a.tau_ach, a.tau_unmet, lo.s, lo.tau_eq, lo.tau_n,
-                                tau_I, eta_d, nu_star, nu, a.feasible)
+        # the output vectors as views of one new array (one conversion instead of twelve)
+        o = np.array(thrust + alpha + tau_c + tau_ach + unmet + s + tau_eq + tau_n + tau_I + eta_d + nu_star + nu)
+        j = 2 * nf
+        return ControllerOutput(o[:nf], o[nf:j], o[j:j + 3], o[j + 3:j + 6], o[j + 6:j + 9], o[j + 9:j + 12],
+                                o[j + 12:j + 15], o[j + 15:j + 18], o[j + 18:j + 21], o[j + 21:j + 24],
+                                o[j + 24:j + 27], o[j + 27:], feasible)

@@ -82,10 +82,16 @@ class LawOutput:
 
 
 class SlidingModeLaw:
-    """State: Delta nu(k-1), Delta nu(k-2), tau*_n(k-1). Deep-copyable.
+    """State: Delta nu(k-1), Delta nu(k-2), tau*_n(k-1), each a list of 3 plain
+    floats. Deep-copyable.
 
     F: nominal 3x3 F of (13); lambda1, lambda2, theta, rho: per DOF (rho in
-    m/s, m/s, rad/s)."""
+    m/s, m/s, rad/s).
+
+    :meth:`compute` / :meth:`commit` work on numpy arrays (the vector form of
+    (23)-(27)); :meth:`compute_floats` / :meth:`commit_floats` are the same per DOF on
+    plain floats (the controller's per-sample path; only F nu stays a numpy product),
+    the same doubles (tests/test_perf_fastpaths.py)."""
 
     def __init__(self, F, lambda1, lambda2, theta, rho):
         check_design(lambda1, lambda2, theta, rho)
@@ -95,10 +101,11 @@ class SlidingModeLaw:
         self.theta = np.asarray(theta, float)
         self.rho = np.asarray(rho, float)
         self._rho_l, self._theta_l = self.rho.tolist(), self.theta.tolist()
+        self._l1_l, self._l2_l = self.l1.tolist(), self.l2.tolist()
         self.started = False
-        self.dnu1 = np.zeros(3)  # Delta nu(k-1)
-        self.dnu2 = np.zeros(3)  # Delta nu(k-2)
-        self.tau_n1 = np.zeros(3)  # tau*_n(k-1)
+        self.dnu1 = [0.0, 0.0, 0.0]  # Delta nu(k-1)
+        self.dnu2 = [0.0, 0.0, 0.0]  # Delta nu(k-2)
+        self.tau_n1 = [0.0, 0.0, 0.0]  # tau*_n(k-1)
 
     def compute(self, nu, nu_star) -> LawOutput:
         """tau*(k) from nu(k), nu*(k); no state change (see :meth:`commit`)."""
@@ -106,7 +113,7 @@ class SlidingModeLaw:
         nu_star = np.asarray(nu_star, float)
         dnu = nu - nu_star  # (19)
         if self.started:
-            dnu1, dnu2, tn1 = self.dnu1, self.dnu2, self.tau_n1
+            dnu1, dnu2, tn1 = np.array(self.dnu1), np.array(self.dnu2), np.array(self.tau_n1)
         else:
             dnu1, dnu2, tn1 = dnu, dnu, None
         s = dnu + self.l1 * dnu1 + self.l2 * dnu2  # (23)
@@ -121,14 +128,41 @@ class SlidingModeLaw:
                           for si, r, th, t1 in zip(s.tolist(), self._rho_l, self._theta_l, tn1.tolist())])
         return LawOutput(tau_eq + tau_n, tau_eq, tau_n, s, dnu)  # (25)
 
+    def compute_floats(self, nu: list, nu_star: list) -> tuple[list, list, list, list, list]:
+        """:meth:`compute` per DOF on lists of plain floats, written out for the 3 DOFs;
+        returns lists (tau*, tau*_eq, tau*_n, s, Delta nu). No state change
+        (:meth:`commit_floats`)."""
+        n0, n1, n2 = nu
+        r0, r1, r2 = nu_star
+        dnu = [n0 - r0, n1 - r1, n2 - r2]  # (19)
+        d0, d1, d2 = dnu
+        if self.started:
+            (p0, p1, p2), (q0, q1, q2) = self.dnu1, self.dnu2
+        else:
+            p0, p1, p2 = q0, q1, q2 = dnu
+        a0, a1, a2 = self._l1_l
+        b0, b1, b2 = self._l2_l
+        s = [d0 + a0 * p0 + b0 * q0, d1 + a1 * p1 + b1 * q1, d2 + a2 * p2 + b2 * q2]  # (23)
+        f0, f1, f2 = self.F.dot(nu).tolist()
+        tau_eq = [r0 - f0 - a0 * d0 - b0 * p0, r1 - f1 - a1 * d1 - b1 * p1, r2 - f2 - a2 * d2 - b2 * p2]  # (26)
+        # (27); at the first sample tau_n(-1) := s(0), see compute
+        tn1 = self.tau_n1 if self.started else s
+        tau_n = [th * (1.0 if si > 0.0 else -1.0) * (abs(si) - r) if abs(si) > r else t1 - si
+                 for si, r, th, t1 in zip(s, self._rho_l, self._theta_l, tn1)]
+        return [tau_eq[0] + tau_n[0], tau_eq[1] + tau_n[1], tau_eq[2] + tau_n[2]], tau_eq, tau_n, s, dnu  # (25)
+
     def commit(self, out: LawOutput, tau_n_applied=None) -> None:
         """Store the history. tau_n_applied: the part of tau*_n actually applied
         (anti-windup: the controller subtracts what the thrusters could not
         deliver, so (27)'s memory holds what acted on the vessel)."""
-        dnu1 = self.dnu1 if self.started else out.dnu
-        self.dnu2 = dnu1
-        self.dnu1 = out.dnu
-        self.tau_n1 = out.tau_n if tau_n_applied is None else np.asarray(tau_n_applied, float)
+        tau_n = out.tau_n if tau_n_applied is None else tau_n_applied
+        self.commit_floats(np.asarray(out.dnu, float).tolist(), np.asarray(tau_n, float).tolist())
+
+    def commit_floats(self, dnu: list, tau_n_applied: list) -> None:
+        """:meth:`commit` with Delta nu(k) and the applied tau*_n(k) as lists of floats."""
+        self.dnu2 = self.dnu1 if self.started else dnu
+        self.dnu1 = dnu
+        self.tau_n1 = tau_n_applied
         self.started = True
 
     def step(self, nu, nu_star) -> LawOutput:
