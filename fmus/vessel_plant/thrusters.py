@@ -67,43 +67,43 @@ class ThrusterBank:
 
     def evaluate(self, plan, s):
         """Tau rows X, Y, N (lists over the offsets s, in s since the step start) and the
-        thruster state (thrust list, angle list) at the last offset. Plain floats: a
-        settled azimuth (or a fixed thruster) costs no trigonometry and one moment arm."""
+        thruster state (thrust list, angle list) at the last offset. Plain floats, offset by
+        offset, each offset's sums over the thrusters in thruster order (the doubles of the
+        per-offset formula (T1)-(T3)); an azimuth at its target angle costs no trigonometry
+        and one moment arm, computed once per step."""
         s = [float(v) for v in s]
-        m = len(s)
-        X = [0.0] * m
-        Y = [0.0] * m
-        N = [0.0] * m
         if self.T_f > 0:
             ex = [math.exp(-v / self.T_f) for v in s]
         else:
-            ex = [0.0] * m
+            ex = [0.0] * len(s)
         w = self.slew
-        s_end, s_min = s[-1], min(s)
-        f_end, a_end = [], []
+        s_end = s[-1]
+        f_end, a_end, per = [], [], []
+        cos, sin = math.cos, math.sin
         for (f0, fc, a0, sg, mag), xi, yi in zip(plan, self.x, self.y):
             df = f0 - fc
             at = a0 + sg * mag  # target angle
-            ct, st = math.cos(at), math.sin(at)
+            ct, st = cos(at), sin(at)
             t_reach = mag / w
-            if s_min >= t_reach:  # at the target angle at every offset
-                arm = xi * st - yi * ct
-                for k in range(m):
-                    f = fc + df * ex[k]
-                    X[k] += f * ct
-                    Y[k] += f * st
-                    N[k] += f * arm
-            else:
-                for k in range(m):
-                    f = fc + df * ex[k]
-                    if s[k] >= t_reach:
-                        c, sn = ct, st
-                    else:
-                        a = a0 + sg * w * s[k]
-                        c, sn = math.cos(a), math.sin(a)
-                    X[k] += f * c
-                    Y[k] += f * sn
-                    N[k] += f * (xi * sn - yi * c)
+            per.append((fc, df, ct, st, xi * st - yi * ct, t_reach, a0, sg * w, xi, yi))
             f_end.append(fc + df * ex[-1])
             a_end.append(at if s_end >= t_reach else a0 + sg * w * s_end)
+        X, Y, N = [], [], []
+        for sk, ek in zip(s, ex):
+            x = y = n = 0.0
+            for fc, df, ct, st, arm, t_reach, a0, sgw, xi, yi in per:
+                f = fc + df * ek  # (T1)
+                if sk >= t_reach:  # at the target angle (T2)
+                    x += f * ct
+                    y += f * st
+                    n += f * arm
+                else:
+                    a = a0 + sgw * sk
+                    c, sn = cos(a), sin(a)
+                    x += f * c
+                    y += f * sn
+                    n += f * (xi * sn - yi * c)
+            X.append(x)
+            Y.append(y)
+            N.append(n)
         return X, Y, N, f_end, a_end
