@@ -16,10 +16,45 @@ def _waves():
     return HarmonicWaves(0.03, 5.07, 3.3, 100, 0.5, 3.0, seed=3)
 
 
+EPS = np.finfo(float).eps
+
+
+def _hull_reference(hw, times, cbr, sbr, L, B):
+    """hull_factors, then the plain weighted sums; with the sums of the absolute terms, which
+    bound the rounding of any other order of the same sums."""
+    cbr, sbr = np.asarray(cbr, float)[:, None], np.asarray(sbr, float)[:, None]
+    F, G = hull_factors(hw.k, cbr, sbr, L, B)
+    sth = hw.sin_theta(times)
+    disp = [float(np.sum(sth[j] * F[j] * hw.a)) for j in range(len(times))]
+    slope = [float(np.sum(sth[j] * G[j] * hw.ak)) for j in range(len(times))]
+    if L == 0.0 and B == 0.0:
+        return disp, slope, np.sum(np.abs(sth * hw.a), 1), np.sum(np.abs(sth * hw.ak), 1)
+    u, v = 0.5 * L * hw.k * cbr, 0.5 * B * hw.k * sbr
+    from fmus.vessel_plant.waves import _sinc_g
+
+    su, gu = _sinc_g(u)
+    sv, gv = _sinc_g(v)
+    abs_d = np.sum(np.abs(sth * hw.a * su * sv), 1)
+    abs_s = np.sum(np.abs(sth * hw.ak) * (L * L * np.abs(gu * sv) + B * B * np.abs(su * gv)) / (L * L - B * B), 1)
+    return disp, slope, abs_d, abs_s
+
+
+def _assert_hull_close(hw, got, times, cbr, sbr, L, B):
+    """hull_motion against the reference: the factors differ by a few ulps (the 3 of g and
+    1/(L^2 - B^2) folded into the weights, the series by Horner) and the sums are in BLAS
+    order, so |got - ref| <= (n + 16) eps sum_i |term_i| (the summation bound n eps of Higham
+    1993, plus a few ulps per term)."""
+    disp, slope, abs_d, abs_s = _hull_reference(hw, times, cbr, sbr, L, B)
+    tol = (hw.n + 16) * EPS
+    for j in range(len(times)):
+        assert abs(got[0][j] - disp[j]) <= tol * abs_d[j], (j, got[0][j], disp[j])
+        assert abs(got[1][j] - slope[j]) <= tol * abs_s[j], (j, got[1][j], slope[j])
+
+
 @pytest.mark.parametrize("psis", [[0.1], [0.3, -2.0], [math.radians(60.0) + 1e-4, 0.2]])
 def test_hull_motion_is_hull_factors_and_the_weighted_sums(psis):
     """(W3a)-(W3b) by hull_motion = hull_factors, then sum_i sin(theta_i) a_i F_i and
-    sum_i sin(theta_i) a_i k_i G_i: bit for bit (same operations, same order), also when a
+    sum_i sin(theta_i) a_i k_i G_i, to the rounding bound of the sums, also when a
     component's argument is small enough for the series (beta_r near 90 deg)."""
     hw = _waves()
     L, B = 2.27, 0.4
@@ -28,39 +63,64 @@ def test_hull_motion_is_hull_factors_and_the_weighted_sums(psis):
     cp, sp = np.cos(psis), np.sin(psis)
     cbr = math.cos(beta) * cp + math.sin(beta) * sp
     sbr = math.sin(beta) * cp - math.cos(beta) * sp
-    F, G = hull_factors(hw.k, cbr[:, None], sbr[:, None], L, B)
-    sth = hw.sin_theta(times)
-    disp = np.einsum("ij,ij->i", sth, F * hw.a).tolist()
-    slope = np.einsum("ij,ij->i", sth, G * hw.ak).tolist()
     got = hw.hull_motion(times, cbr, sbr, L, B)
-    assert got == (disp, slope)
-    # and the reference is the plain sum (not an artefact of einsum)
-    np.testing.assert_allclose(disp, [float(np.sum(sth[j] * F[j] * hw.a)) for j in range(len(psis))], rtol=1e-12)
-
-
-def _hull_reference(hw, times, cbr, sbr, L, B):
-    F, G = hull_factors(hw.k, np.asarray(cbr)[:, None], np.asarray(sbr)[:, None], L, B)
-    sth = hw.sin_theta(times)
-    return (np.einsum("ij,ij->i", sth, F * hw.a).tolist(), np.einsum("ij,ij->i", sth, G * hw.ak).tolist())
+    _assert_hull_close(hw, got, times, cbr, sbr, L, B)
+    # sin theta handed in (the plant's phasors) is the same as computed here
+    assert hw.hull_motion(times, cbr, sbr, L, B, hw.sin_theta(times)) == got or len(times) == 1
 
 
 @pytest.mark.parametrize("sbr", [0.0, 1e-300, -1e-5, 2e-3, -0.02, 0.03, 0.5])
 def test_hull_motion_series_prefix_is_the_masked_series(sbr):
     """The series of _sinc_g on the prefix of small arguments only (the head sea of Case 1:
     beta_r near 180 deg, v = (B/2) k sin beta_r small for the long waves and not for the short
-    ones), also for a zero or tiny argument: bit for bit the masked reference. One node
-    (the plant's step, sin theta from the phase) and three nodes (angle addition)."""
+    ones), also for a zero or tiny argument: the masked reference to the rounding bound. One
+    node (the plant's step, sin theta from the phase) and three nodes (angle addition)."""
     hw = _waves()
     L, B = 2.27, 0.4
     for times in ([40.0], [40.0, 40.025, 40.05]):
         q = len(times)
         cbr = [-math.sqrt(1.0 - sbr * sbr)] * q
         sb = [sbr * (1.0 + 0.1 * j) for j in range(q)]
-        assert hw.hull_motion(times, cbr, sb, L, B) == _hull_reference(hw, times, cbr, sb, L, B)
+        _assert_hull_close(hw, hw.hull_motion(times, cbr, sb, L, B), times, cbr, sb, L, B)
         # the same on the u row: beta_r near 90 deg (and L, B swapped roles do not matter)
-        assert hw.hull_motion(times, sb, cbr, L, B) == _hull_reference(hw, times, sb, cbr, L, B)
+        _assert_hull_close(hw, hw.hull_motion(times, sb, cbr, L, B), times, sb, cbr, L, B)
     # a zero beam: every v is 0 and takes the series
-    assert hw.hull_motion([40.0], [0.6], [0.8], L, 0.0) == _hull_reference(hw, [40.0], [0.6], [0.8], L, 0.0)
+    _assert_hull_close(hw, hw.hull_motion([40.0], [0.6], [0.8], L, 0.0), [40.0], [0.6], [0.8], L, 0.0)
+
+
+def test_step_sums_are_the_sums_and_the_held_phasors_stay_exact():
+    """HarmonicWaves.step_sums: the rows of sums() at the stage times to the phasors' error
+    plus the summation bound, and its phasors, rotated by exp(i omega h) from step to step and evaluated exactly every
+    PHASE_REANCHOR steps, within their error bound of the exact exp(i theta(t)) over the
+    40 000 steps of a 2000 s run: 2 (omega_max t + 2 pi) eps (the exact phases' own rounding,
+    at the anchor and at t) + PHASE_REANCHOR (omega_max 5e-13 s + 4 eps) (each rotation: the
+    offset key's rounding to 1e-12 s, the complex product)."""
+    from fmus.vessel_plant.waves import PHASE_REANCHOR
+
+    hw = HarmonicWaves(1.0 / 30.0, 0.9 * math.sqrt(30.0), 3.3, 100, 0.5, 3.0, seed=1)  # Case 1's sea
+    w_max = float(hw.w.max())
+    bound = 2.0 * (w_max * 2000.0 + 2.0 * math.pi) * EPS + PHASE_REANCHOR * (w_max * 5e-13 + 4.0 * EPS)
+    abs_a, abs_ak = float(np.sum(hw.a)), float(np.sum(hw.ak))
+    worst, exact_anchor = 0.0, 0
+    for j in range(40000):
+        t0, t1 = j * 0.05, (j + 1) * 0.05
+        times = [t0, 0.5 * (t0 + t1), t1]
+        rows, z, n_rot = hw.step_sums(times)
+        if j % 997 == 0 or j < 3:
+            ref = hw.sums(times)
+            tol = bound + (hw.n + 16) * EPS  # the phasors' error, the summation's rounding
+            np.testing.assert_allclose(rows[0], ref[0], rtol=0, atol=tol * abs_a)
+            np.testing.assert_allclose(rows[1], ref[1], rtol=0, atol=tol * abs_a)
+            np.testing.assert_allclose(rows[2], ref[2], rtol=0, atol=tol * abs_ak)
+        if j % 50 == 0 or j > 39900:
+            worst = max(worst, float(np.max(np.abs(z - hw.phasor(t1)))))
+        exact_anchor += n_rot == 0
+        hw.hold_phase(t1, z, n_rot)
+    assert worst <= bound, (worst, bound)
+    assert exact_anchor == 40000 // PHASE_REANCHOR  # re-anchored on schedule
+    # a step that does not start at the held time starts from the exact phases
+    rows, z, n_rot = hw.step_sums([1.0, 1.025, 1.05])
+    assert n_rot == 1 and np.max(np.abs(z - hw.phasor(1.05))) <= bound
 
 
 def test_small_prefix_counts_the_products_below_the_threshold():

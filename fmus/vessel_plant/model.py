@@ -179,9 +179,10 @@ class VesselPlant:
     def harm_sums(self, times):
         return self.harm.sums(times)
 
-    def _wf_at(self, times, psis, lin_x0, lin_knots, j0, S=None):
+    def _wf_at(self, times, psis, lin_x0, lin_knots, j0, S=None, sth=None):
         """eta_WF (n, e, psi) at node times, with psi_LF at each node for the RAO rotation
-        (S: precomputed harmonic sums at those times, used by the point body only)."""
+        (S: precomputed harmonic sums at those times, used by the point body only; sth:
+        sin theta_i at those times, used by the finite hull only)."""
         out = []
         if self.wave_mode == 1 and self.harm is not None:
             rx, ry, rp = self.rao
@@ -196,7 +197,7 @@ class VesselPlant:
                     S = hw.sums(times).tolist()
                 disp, slope = S[1], S[2]
             else:  # eqs. (W3a), (W3b): every component weighted at each node's beta_r
-                disp, slope = hw.hull_motion(times, [r[2] for r in rot], [r[3] for r in rot], *self.hull)
+                disp, slope = hw.hull_motion(times, [r[2] for r in rot], [r[3] for r in rot], *self.hull, sth)
             for (c, s, cbr, sbr), d, sl in zip(rot, disp, slope):
                 xw, yw = rx * cbr * d, ry * sbr * d
                 out.append((c * xw - s * yw, s * xw + c * yw, rp * 2.0 * sbr * cbr * sl))
@@ -301,17 +302,20 @@ class VesselPlant:
             prev = nd[0]
         return nodes, j, times
 
-    def _sample_sensors(self, nodes, node_states, sums, lin_knots, j0, pos_dropout, head_dropout, pos_offset):
+    def _sample_sensors(self, nodes, node_states, sums, lin_knots, j0, pos_dropout, head_dropout, pos_offset,
+                        z_end=None):
         """Position and heading samples at their nodes (eta = eta_LF + eta_WF at the node,
         plus keyed Gaussian noise; a dropout keeps the last value and count). Pure: returns
-        (eta_WF at the last node, (pos value, count, next k), (head value, count, next k))."""
+        (eta_WF at the last node, (pos value, count, next k), (head value, count, next k)).
+        z_end: the phasors exp(i theta_i) at the last node (HarmonicWaves.step_sums)."""
         m = len(nodes)
         sample_idx = [q for q in range(m) if nodes[q][2] or nodes[q][3]]
         need = sample_idx if sample_idx and sample_idx[-1] == m - 1 else sample_idx + [m - 1]  # each node once
         wfs = self._wf_at([nodes[q][0] for q in need], [node_states[q][2] for q in need],
                           self.lin.x if self.lin else None, lin_knots, j0,
                           [[row[2 * q + 2] for q in need] for row in sums]
-                          if sums is not None and self._point_body else None)  # the hull needs each component
+                          if sums is not None and self._point_body else None,  # the hull needs each component
+                          [z_end.imag] if z_end is not None and need == [m - 1] else None)
         wf_nodes = dict(zip(need, wfs))
         pos, head = self.pos, self.head
         pos_val, pos_cnt, pos_next = list(pos.value), pos.count, pos.next_k
@@ -388,8 +392,8 @@ class VesselPlant:
         plan = self.thr.plan(tc_, ac_, fl_)
         TX, TY, TN, f_end, a_end = self.thr.evaluate(plan, [t - t0 for t in times])
         sums = None
-        if self.harm is not None:
-            sums = self.harm.sums(times).tolist()  # 3 rows of plain floats
+        if self.harm is not None:  # 3 rows of plain floats; the phasors at the end, committed below
+            sums, z_end, z_rot = self.harm.step_sums(times)
         QW = self.wind.pressure(times) if self.wind.active else None  # U(t)^2 at the stage times, (V2)
         if self.drift_on:
             if self.drift_slow:
@@ -509,7 +513,8 @@ class VesselPlant:
 
         # ---- sensors at their nodes
         wf_end, (pos_val, pos_cnt, pos_next), (head_val, head_cnt, head_next) = self._sample_sensors(
-            nodes, node_states, sums, lin_knots, j0, pos_dropout, head_dropout, pos_offset)
+            nodes, node_states, sums, lin_knots, j0, pos_dropout, head_dropout, pos_offset,
+            z_end if sums is not None and not self._point_body else None)
 
         # ---- commit
         self.x = xe
@@ -526,6 +531,8 @@ class VesselPlant:
         if self.lin is not None:
             self.lin.x = lin_knots[min(max(j - j0, 0), len(lin_knots) - 1)]
             self.lin.j = j
+        if sums is not None:
+            self.harm.hold_phase(self.t, z_end, z_rot)
         self.pos.value, self.pos.count, self.pos.next_k = pos_val, pos_cnt, pos_next
         self.head.value, self.head.count, self.head.next_k = head_val, head_cnt, head_next
         self._out = self._outputs(self.t, xe, wf_end, [row[-1] for row in sums] if sums is not None else None,

@@ -96,6 +96,9 @@ from ..common.errors import ParameterError
 from . import rng as _rng
 
 G = 9.81  # m/s^2
+#: rotations of the held phasors exp(i theta_i) between two exact evaluations (HarmonicWaves.step_sums):
+#: each rotation adds at most omega_max 5e-13 s (the offset key's rounding) + a few eps rad of phase error
+PHASE_REANCHOR = 16
 
 
 def drift_transfer(k, draft: float) -> np.ndarray:
@@ -222,6 +225,10 @@ class HarmonicWaves:
         self._cache: dict = {}
         self._hull: dict = {}  # (L, B) -> the beta_r-independent part of (W3a), (W3b), see _hull_node
         self._ph: dict = {}  # t0 -> phases, see _phase
+        self._sum_mats: dict = {}  # offset pattern -> (sum matrix, end rotation), see step_sums
+        self.z_time = None  # s, time of the held phasors z (None: none held)
+        self.z = None  # exp(i theta_i(z_time)), complex, see step_sums
+        self.z_rot = 0  # rotations since z was last evaluated exactly
 
     def _offsets(self, times):
         """(t0, cos(omega_i s_k), sin(omega_i s_k)) with t0 = times[0], s_k = times[k] - t0 rounded
@@ -255,21 +262,79 @@ class HarmonicWaves:
         out = (Ec @ V + Es @ W).T
         return out
 
-    def hull_motion(self, times, cos_br, sin_br, length: float, beam: float) -> tuple[list, list]:
+    def phasor(self, t: float) -> np.ndarray:
+        """exp(i theta_i(t)), theta_i = omega_i t + phi_i (eq. (W1)): the exact phases as unit
+        complex numbers, cos theta_i + i sin theta_i."""
+        return np.exp(1j * (self.w * t + self.phi))
+
+    def step_sums(self, times) -> tuple[list, np.ndarray, int]:
+        """The rows of :meth:`sums` at the stage times of one plant step (as three lists) and
+        the phasors exp(i theta_i) at times[-1], the next step's start, with their rotation
+        count: the plant commits them with :meth:`hold_phase` when the step succeeds.
+
+        The phasors z = exp(i theta(t0)) are the held ones when they are at t0 (the previous
+        step's end), else exact (:meth:`phasor`). With x = (Re z_0, Im z_0, Re z_1, ...) and the
+        angle addition of :meth:`sums`, every row is one product of a cached matrix with x:
+            sum a cos theta(t0 + s) = sum a (Ec Re z - Es Im z),
+            sum a sin theta(t0 + s) = sum a (Es Re z + Ec Im z)   (likewise with a k),
+        Ec, Es = cos, sin(omega s), s the offsets rounded to 1e-12 s (as in :meth:`_offsets`).
+        The phasors at the end are z exp(i omega s_end) (one complex product instead of cos and
+        sin of every phase), evaluated exactly again every PHASE_REANCHOR rotations, so the
+        rotation's rounding never accumulates beyond PHASE_REANCHOR (omega_max 5e-13 s + a few
+        eps) rad (tests/test_perf_fastpaths.py). Same sums as :meth:`sums` to round-off (BLAS
+        order instead of two matrix products)."""
+        t0 = float(times[0])
+        key = tuple([round((t - t0) * 1e12) for t in times])  # ps
+        hit = self._sum_mats.get(key)
+        if hit is None:
+            ws = np.multiply.outer(np.array(key) / 1e12, self.w)
+            Ec, Es = np.cos(ws), np.sin(ws)
+            q = len(key)
+            M = np.empty((3 * q, 2 * self.n))
+            M[:q, 0::2] = self.a * Ec  # zeta
+            M[:q, 1::2] = -self.a * Es
+            M[q:2 * q, 0::2] = self.a * Es  # sum a sin theta
+            M[q:2 * q, 1::2] = self.a * Ec
+            M[2 * q:, 0::2] = self.ak * Es  # sum a k sin theta
+            M[2 * q:, 1::2] = self.ak * Ec
+            hit = (M, np.exp(1j * ws[-1]), q)
+            if len(self._sum_mats) > 8:
+                self._sum_mats.clear()
+            self._sum_mats[key] = hit
+        M, rot, q = hit
+        if self.z_time == t0:
+            z0, nrot = self.z, self.z_rot
+        else:
+            z0, nrot = self.phasor(t0), 0
+        r = (M @ z0.view(np.float64)).tolist()
+        if nrot + 1 >= PHASE_REANCHOR:
+            z1, nrot = self.phasor(float(times[-1])), 0
+        else:
+            z1, nrot = z0 * rot, nrot + 1
+        return [r[:q], r[q:2 * q], r[2 * q:]], z1, nrot
+
+    def hold_phase(self, t: float, z: np.ndarray, n_rot: int) -> None:
+        """Keep the phasors z = exp(i theta_i(t)) of :meth:`step_sums` for the step starting at t."""
+        self.z_time, self.z, self.z_rot = float(t), z, int(n_rot)
+
+    def hull_motion(self, times, cos_br, sin_br, length: float, beam: float, sth=None) -> tuple[list, list]:
         """Finite-hull displacement sum_i a_i F_i sin(theta_i) (m) and slope
         sum_i a_i k_i G_i sin(theta_i) (rad) at each time, eqs. (W3a), (W3b), for the relative
         wave direction (cos_br[j], sin_br[j]) at times[j] (L > B >= 0, not a point body).
 
         The same arithmetic as :func:`hull_factors` followed by the weighted sums, in fewer
         numpy calls (the plant's hot path: one node per step, where the per-call cost of
-        numpy, not the 100 components, dominates), node by node (:meth:`_hull_node`)."""
+        numpy, not the 100 components, dominates), node by node (:meth:`_hull_node`).
+        sth: sin theta_i at each time if the caller has them (the plant: its phasors at the
+        step's end), else by the angle addition of :meth:`sin_theta`."""
         q = len(times)
         wk = self._hull.get((length, beam))
         if wk is None:
             wk = self._hull[(length, beam)] = self._hull_work(length, beam)
         # sin theta at a single time is the phase's own sine (the angle addition with offset 0
         # multiplies it by cos 0 = 1 and adds sin 0 cos theta = 0)
-        sth = [self._phase(float(times[0]))[1]] if q == 1 else self.sin_theta(times)
+        if sth is None:
+            sth = [self._phase(float(times[0]))[1]] if q == 1 else self.sin_theta(times)
         disp, slope = [], []
         for j in range(q):
             d, s = self._hull_node(wk, float(cos_br[j]), float(sin_br[j]), sth[j])
@@ -283,23 +348,30 @@ class HarmonicWaves:
         (W3b), with cos, sin beta_r = cbr, sbr and sth = sin theta_i at the node.
 
         What does not depend on beta_r is in wk (:meth:`_hull_work`): the halves (L/2) k and
-        (B/2) k, the weights (a, a k). u and v are one (2, n) array, so one sin, cos and
-        reciprocal serve both; the results go into one array R = [g(u), sinc u, sinc v, g(v)],
-        so (L^2 g(u), B^2 sinc u) x (sinc v, g(v)) is two calls. The series of :func:`_sinc_g`
-        (|u| < 1e-2) is decided from constants: k is ascending (the frequencies are), so the
-        series arguments of a row are a prefix (:func:`_small_prefix`), and only that prefix is
-        evaluated by the series, sinc and g together. Element for element the operations and
-        their order are those of :func:`hull_factors` and the einsum of the weighted sums, so
-        the result is the same to the last bit (tests/test_perf_fastpaths.py)."""
-        hk, cs, halves, lb2, den, aak, d_series = wk
+        (B/2) k and the weights. u and v are one (2, n) array, so one sin, cos and reciprocal
+        serve both. The series of :func:`_sinc_g` (|u| < 1e-2) is decided from constants: k is
+        ascending (the frequencies are), so the series arguments of a row are a prefix
+        (:func:`_small_prefix`), and only that prefix is evaluated by the series, sinc and g
+        together (Horner). The results go into the rows R = [g(v)/3, sinc u, sinc v, g(u)/3]
+        (the 3 of g and 1/(L^2 - B^2) are in the weights), so that the products of neighbours are
+            R[0:3] R[1:4] = [sinc u g(v), sinc u sinc v, sinc v g(u)] / (3, 1, 3)
+        and both sums are one product with sth of these rows times the constant weights
+        [-3 B^2 a k / (L^2 - B^2), a, 3 L^2 a k / (L^2 - B^2)]:
+            sum a F sin theta = sum a sinc u sinc v sin theta                        (W3a)
+            sum a k G sin theta = sum a k [L^2 g(u) sinc v - B^2 sinc u g(v)] / (L^2 - B^2) sin theta  (W3b)
+        The same factors as :func:`hull_factors` to a few ulps (the folded constants, Horner),
+        summed in BLAS order (tests/test_perf_fastpaths.py)."""
+        hk, cs, halves, wc, c_series = wk
         cs[0, 0] = cbr
         cs[1, 0] = sbr
         uv = hk * cs  # u = (L/2) k cos beta_r (row 0), v = (B/2) k sin beta_r (row 1)
         R = np.empty((4, uv.shape[1]))
-        series = []
         if halves is None:  # not ascending (never, with the stratified frequencies): the masks of _sinc_g
-            R[1:3], R[0::3] = _sinc_g(uv)
+            sinc, g = _sinc_g(uv)
+            R[1:3] = sinc
+            R[3::-3] = g / 3.0
         else:
+            series = []
             for r, c in ((0, abs(cbr)), (1, abs(sbr))):
                 ns = _small_prefix(halves[r], c)
                 if ns:
@@ -308,36 +380,35 @@ class HarmonicWaves:
                     if halves[r][0] * c < 1e-150:  # as _sinc_g: no closed form at u ~ 0 (1/u, 1/u^2 overflow)
                         seg[...] = 1.0
             inv = 1.0 / uv
-            sg = np.multiply(np.sin(uv), inv, out=R[1:3])  # sinc u, sinc v
-            gg = sg - np.cos(uv)
-            gg *= 3.0
-            gg *= inv
-            np.multiply(gg, inv, out=R[0::3])  # g(u), g(v) = 3 (sinc - cos) / u^2
-        for r, ns, u2 in series:  # 1 - u^2/6 + u^4/120 and 1 - u^2/10 + u^4/280 (rows sinc, g)
-            p = 1.0 - u2 / d_series[0] + (u2 * u2) / d_series[1]
-            if r:
-                R[2:4, :ns] = p  # sinc v, g(v)
-            else:
-                R[1::-1, :ns] = p  # sinc u, g(u)
-        T = lb2 * R[0:2]  # L^2 g(u), B^2 sinc u
-        T *= R[2:4]  # L^2 g(u) sinc v, B^2 sinc u g(v)
-        FG = np.empty_like(T)
-        np.multiply(R[1], R[2], out=FG[0])  # F (W3a)
-        np.subtract(T[0], T[1], out=FG[1])
-        FG[1] /= den  # G (W3b)
-        FG *= aak  # a F, a k G
-        d, s = np.einsum("j,kj->k", sth, FG).tolist()
-        return d, s
+            sinc = np.multiply(np.sin(uv), inv, out=R[1:3])  # sinc u, sinc v
+            g = sinc - np.cos(uv)
+            g *= inv
+            g *= inv  # g(u)/3, g(v)/3 = (sinc - cos) / u^2
+            c0, c1, c2 = c_series
+            for r, ns, u2 in series:  # 1 - u^2/6 + u^4/120 and (1 - u^2/10 + u^4/280)/3 (sinc, g/3)
+                p = u2 * c2
+                p += c1
+                p *= u2
+                p += c0
+                sinc[r, :ns] = p[0]
+                g[r, :ns] = p[1]
+            R[3::-3] = g  # rows 3, 0
+        C = R[0:3] * R[1:4]  # neighbours: sinc u g(v)/3, sinc u sinc v, sinc v g(u)/3
+        C *= wc
+        s2, d, s1 = (C @ sth).tolist()
+        return d, s1 + s2
 
     def _hull_work(self, length: float, beam: float):
-        """The beta_r-independent part of :meth:`_hull_node` (rad, m, m^2)."""
+        """The beta_r-independent part of :meth:`_hull_node` (rad; weights m, rad; series coefficients)."""
         halves = (0.5 * length * self.k, 0.5 * beam * self.k)  # rad, u and v at cos, sin beta_r = 1
         lists = tuple(h.tolist() for h in halves)
         if any(x[i] > x[i + 1] for x in lists for i in range(self.n - 1)):
             lists = None
-        return (np.stack(halves), np.empty((2, 1)), lists, np.array([[length**2], [beam**2]]),
-                length**2 - beam**2, np.stack((self.a, self.ak)),
-                (np.array([[6.0], [10.0]]), np.array([[120.0], [280.0]])))
+        den = length**2 - beam**2
+        wc = np.stack((-3.0 * beam**2 / den * self.ak, self.a, 3.0 * length**2 / den * self.ak))
+        c_series = (np.array([[1.0], [1.0 / 3.0]]), np.array([[-1.0 / 6.0], [-1.0 / 30.0]]),
+                    np.array([[1.0 / 120.0], [1.0 / 840.0]]))
+        return np.stack(halves), np.empty((2, 1)), lists, wc, c_series
 
     def sin_theta(self, times) -> np.ndarray:
         """sin(theta_i) of every component at each time: shape (len(times), n), by the same
