@@ -28,7 +28,7 @@ def _hull_reference(hw, times, cbr, sbr, L, B):
     disp = [float(np.sum(sth[j] * F[j] * hw.a)) for j in range(len(times))]
     slope = [float(np.sum(sth[j] * G[j] * hw.ak)) for j in range(len(times))]
     if L == 0.0 and B == 0.0:
-        return disp, slope, np.sum(np.abs(sth * hw.a), 1), np.sum(np.abs(sth * hw.ak), 1)
+        return disp, slope, np.sum(np.abs(sth * hw.a), 1), np.sum(np.abs(sth * hw.ak), 1), np.zeros(len(times))
     u, v = 0.5 * L * hw.k * cbr, 0.5 * B * hw.k * sbr
     from fmus.vessel_plant.waves import _sinc_g
 
@@ -36,19 +36,27 @@ def _hull_reference(hw, times, cbr, sbr, L, B):
     sv, gv = _sinc_g(v)
     abs_d = np.sum(np.abs(sth * hw.a * su * sv), 1)
     abs_s = np.sum(np.abs(sth * hw.ak) * (L * L * np.abs(gu * sv) + B * B * np.abs(su * gv)) / (L * L - B * B), 1)
-    return disp, slope, abs_d, abs_s
+    # the reference's own rounding of g = 3 (sinc - cos) / u^2 where it takes the closed form
+    # (|u| >= 1e-2): sinc and cos rounded to eps each, so 6 eps / u^2 (the fast path may take
+    # the polynomial there, which is exact to a few ulps)
+    err_gu = np.where(np.abs(u) >= 1e-2, 6.0 * EPS / np.maximum(u * u, 1e-300), 0.0)
+    err_gv = np.where(np.abs(v) >= 1e-2, 6.0 * EPS / np.maximum(v * v, 1e-300), 0.0)
+    err_s = np.sum(np.abs(sth * hw.ak) * (L * L * err_gu * np.abs(sv) + B * B * np.abs(su) * err_gv)
+                   / (L * L - B * B), 1)
+    return disp, slope, abs_d, abs_s, err_s
 
 
 def _assert_hull_close(hw, got, times, cbr, sbr, L, B):
     """hull_motion against the reference: the factors differ by a few ulps (the 3 of g and
     1/(L^2 - B^2) folded into the weights, the series by Horner) and the sums are in BLAS
     order, so |got - ref| <= (n + 16) eps sum_i |term_i| (the summation bound n eps of Higham
-    1993, plus a few ulps per term)."""
-    disp, slope, abs_d, abs_s = _hull_reference(hw, times, cbr, sbr, L, B)
+    1993, plus a few ulps per term), plus the reference's own rounding of g where the fast path
+    takes the Taylor polynomial of v instead of the closed form."""
+    disp, slope, abs_d, abs_s, err_s = _hull_reference(hw, times, cbr, sbr, L, B)
     tol = (hw.n + 16) * EPS
     for j in range(len(times)):
         assert abs(got[0][j] - disp[j]) <= tol * abs_d[j], (j, got[0][j], disp[j])
-        assert abs(got[1][j] - slope[j]) <= tol * abs_s[j], (j, got[1][j], slope[j])
+        assert abs(got[1][j] - slope[j]) <= tol * abs_s[j] + err_s[j], (j, got[1][j], slope[j])
 
 
 @pytest.mark.parametrize("psis", [[0.1], [0.3, -2.0], [math.radians(60.0) + 1e-4, 0.2]])
@@ -86,6 +94,37 @@ def test_hull_motion_series_prefix_is_the_masked_series(sbr):
         _assert_hull_close(hw, hw.hull_motion(times, sb, cbr, L, B), times, sb, cbr, L, B)
     # a zero beam: every v is 0 and takes the series
     _assert_hull_close(hw, hw.hull_motion([40.0], [0.6], [0.8], L, 0.0), [40.0], [0.6], [0.8], L, 0.0)
+
+
+@pytest.mark.parametrize("v_max", [0.0, 1e-300, 1e-5, 1e-2, 0.1, 0.5])
+def test_v_polynomial_is_sinc_and_g_to_rounding(v_max):
+    """The Taylor polynomial of (sinc v, g(v)/3) in sin^2 beta_r that _hull_node takes when every
+    |v| <= V_POLY, against sin v / v and (sin v - v cos v) / v^3 evaluated exactly (rational
+    arithmetic on the double v, the sine and cosine series to 30 terms: truncation below
+    1e-60): within 4 eps (a few roundings of terms that decrease from 1; the first term left
+    out is below V_POLY^16 / 17! = 4e-20)."""
+    from fractions import Fraction
+
+    from fmus.vessel_plant.waves import V_POLY, V_TERMS
+
+    hw = _waves()
+    L, B = 2.27, 0.4
+    wk = hw._hull_work(L, B)
+    pv, hb = wk[-1], wk[2][1]
+    sbr = v_max / hb[-1]
+    assert hb[-1] * sbr <= V_POLY
+    pw = [1.0]
+    for _ in range(V_TERMS - 1):
+        pw.append(pw[-1] * (sbr * sbr))
+    got = pv @ pw
+    for i in range(0, hw.n, 7):
+        v = Fraction(hb[i] * sbr)  # the double u_i the closed form would see, exactly
+        sin_v = sum(Fraction((-1) ** m) * v ** (2 * m + 1) / math.factorial(2 * m + 1) for m in range(30))
+        cos_v = sum(Fraction((-1) ** m) * v ** (2 * m) / math.factorial(2 * m) for m in range(30))
+        sinc = sin_v / v if v else Fraction(1)
+        g3 = (sin_v - v * cos_v) / v**3 if v else Fraction(1, 3)
+        assert abs(got[0, i] - float(sinc)) <= 4 * EPS, (i, got[0, i], float(sinc))
+        assert abs(got[1, i] - float(g3)) <= 4 * EPS, (i, got[1, i], float(g3))
 
 
 def test_step_sums_are_the_sums_and_the_held_phasors_stay_exact():

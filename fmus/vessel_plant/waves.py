@@ -99,6 +99,10 @@ G = 9.81  # m/s^2
 #: rotations of the held phasors exp(i theta_i) between two exact evaluations (HarmonicWaves.step_sums):
 #: each rotation adds at most omega_max 5e-13 s (the offset key's rounding) + a few eps rad of phase error
 PHASE_REANCHOR = 16
+#: the finite hull's v = (B/2) k sin beta_r (eq. (W3b)) by its Taylor polynomial of V_TERMS terms when
+#: every |v| <= V_POLY: the first term left out, V_POLY^16 / 17! = 4e-20, is below the rounding
+V_POLY = 0.5
+V_TERMS = 8
 
 
 def drift_transfer(k, draft: float) -> np.ndarray:
@@ -361,38 +365,67 @@ class HarmonicWaves:
             sum a k G sin theta = sum a k [L^2 g(u) sinc v - B^2 sinc u g(v)] / (L^2 - B^2) sin theta  (W3b)
         The same factors as :func:`hull_factors` to a few ulps (the folded constants, Horner),
         summed in BLAS order (tests/test_perf_fastpaths.py)."""
-        hk, cs, halves, wc, c_series = wk
-        cs[0, 0] = cbr
-        cs[1, 0] = sbr
-        uv = hk * cs  # u = (L/2) k cos beta_r (row 0), v = (B/2) k sin beta_r (row 1)
-        R = np.empty((4, uv.shape[1]))
-        if halves is None:  # not ascending (never, with the stratified frequencies): the masks of _sinc_g
-            sinc, g = _sinc_g(uv)
-            R[1:3] = sinc
-            R[3::-3] = g / 3.0
-        else:
-            series = []
-            for r, c in ((0, abs(cbr)), (1, abs(sbr))):
-                ns = _small_prefix(halves[r], c)
-                if ns:
-                    seg = uv[r, :ns]
-                    series.append((r, ns, seg * seg))  # u^2 of the series
-                    if halves[r][0] * c < 1e-150:  # as _sinc_g: no closed form at u ~ 0 (1/u, 1/u^2 overflow)
-                        seg[...] = 1.0
-            inv = 1.0 / uv
-            sinc = np.multiply(np.sin(uv), inv, out=R[1:3])  # sinc u, sinc v
-            g = sinc - np.cos(uv)
+        hk, cs, halves, wc, c_series, pv = wk
+        n = hk.shape[1]
+        R = np.empty((4, n))
+        if halves is not None and halves[1][-1] * abs(sbr) <= V_POLY:
+            # every |v| <= V_POLY (head and following seas): the v row by its Taylor polynomial in
+            # sin^2 beta_r, one product with the constant (2, n, V_TERMS) coefficients; u closed form
+            ssq = sbr * sbr
+            pw = [1.0]
+            for _ in range(V_TERMS - 1):
+                pw.append(pw[-1] * ssq)
+            R[2::-2] = pv @ pw  # sinc v, g(v)/3 (rows 2, 0)
+            u = hk[0] * cbr  # (L/2) k cos beta_r
+            ns = _small_prefix(halves[0], abs(cbr))
+            if ns:
+                seg = u[:ns]
+                u2 = seg * seg
+                if halves[0][0] * abs(cbr) < 1e-150:  # as _sinc_g: no closed form at u ~ 0
+                    seg[...] = 1.0
+            inv = 1.0 / u
+            sinc = np.multiply(np.sin(u), inv, out=R[1])
+            g = np.subtract(sinc, np.cos(u), out=R[3])
             g *= inv
-            g *= inv  # g(u)/3, g(v)/3 = (sinc - cos) / u^2
-            c0, c1, c2 = c_series
-            for r, ns, u2 in series:  # 1 - u^2/6 + u^4/120 and (1 - u^2/10 + u^4/280)/3 (sinc, g/3)
+            g *= inv  # g(u)/3 = (sinc - cos) / u^2
+            if ns:
+                c0, c1, c2 = c_series
                 p = u2 * c2
                 p += c1
                 p *= u2
                 p += c0
-                sinc[r, :ns] = p[0]
-                g[r, :ns] = p[1]
-            R[3::-3] = g  # rows 3, 0
+                R[1::2, :ns] = p  # sinc u, g(u)/3
+        else:
+            cs[0, 0] = cbr
+            cs[1, 0] = sbr
+            uv = hk * cs  # u = (L/2) k cos beta_r (row 0), v = (B/2) k sin beta_r (row 1)
+            if halves is None:  # not ascending (never, with the stratified frequencies): the masks of _sinc_g
+                sinc, g = _sinc_g(uv)
+                R[1:3] = sinc
+                R[3::-3] = g / 3.0
+            else:
+                series = []
+                for r, c in ((0, abs(cbr)), (1, abs(sbr))):
+                    ns = _small_prefix(halves[r], c)
+                    if ns:
+                        seg = uv[r, :ns]
+                        series.append((r, ns, seg * seg))  # u^2 of the series
+                        if halves[r][0] * c < 1e-150:  # as _sinc_g: no closed form at u ~ 0 (1/u, 1/u^2 overflow)
+                            seg[...] = 1.0
+                inv = 1.0 / uv
+                sinc = np.multiply(np.sin(uv), inv, out=R[1:3])  # sinc u, sinc v
+                g = sinc - np.cos(uv)
+                g *= inv
+                g *= inv  # g(u)/3, g(v)/3 = (sinc - cos) / u^2
+                c0, c1, c2 = c_series
+                for r, ns, u2 in series:  # 1 - u^2/6 + u^4/120 and (1 - u^2/10 + u^4/280)/3 (sinc, g/3)
+                    p = u2 * c2
+                    p += c1
+                    p *= u2
+                    p += c0
+                    sinc[r, :ns] = p[0]
+                    g[r, :ns] = p[1]
+                R[3::-3] = g  # rows 3, 0
         C = R[0:3] * R[1:4]  # neighbours: sinc u g(v)/3, sinc u sinc v, sinc v g(u)/3
         C *= wc
         s2, d, s1 = (C @ sth).tolist()
@@ -408,7 +441,14 @@ class HarmonicWaves:
         wc = np.stack((-3.0 * beam**2 / den * self.ak, self.a, 3.0 * length**2 / den * self.ak))
         c_series = (np.array([[1.0], [1.0 / 3.0]]), np.array([[-1.0 / 6.0], [-1.0 / 30.0]]),
                     np.array([[1.0 / 120.0], [1.0 / 840.0]]))
-        return np.stack(halves), np.empty((2, 1)), lists, wc, c_series
+        # Taylor coefficients in sin^2 beta_r of sinc v and g(v)/3, v = (B/2) k sin beta_r:
+        #   sinc v = sum_m (-1)^m v^2m / (2m+1)!,  g(v)/3 = sum_m (-1)^m 2 (m+1) v^2m / (2m+3)!
+        hb2 = halves[1] ** 2
+        pv = np.empty((2, self.n, V_TERMS))
+        for m in range(V_TERMS):
+            pv[0, :, m] = (-1) ** m / math.factorial(2 * m + 1) * hb2**m
+            pv[1, :, m] = (-1) ** m * 2.0 * (m + 1) / math.factorial(2 * m + 3) * hb2**m
+        return np.stack(halves), np.empty((2, 1)), lists, wc, c_series, pv
 
     def sin_theta(self, times) -> np.ndarray:
         """sin(theta_i) of every component at each time: shape (len(times), n), by the same
