@@ -80,8 +80,8 @@ def in_process(n, repeat):
     x, P = f.x.copy(), f.P.copy()
     res["  of which _predict (expm + P propagation)"] = _time(lambda n: [f._predict(x, P, U, 0.1) for _ in range(n)],
                                                               n, repeat)
-    Z = f._Z.copy()
-    res["  of which expm_ps(26x26)"] = _time(lambda n: [expm_ps(Z, f._buf) for _ in range(n)], n, repeat)
+    Z = f._buf[1].copy()  # the Van Loan template (kept in the exponential's scratch)
+    res["  of which expm_ps(26x26)"] = _time(lambda n: [expm_ps(Z) for _ in range(n)], n, repeat)
     res["  (scipy.linalg.expm(26x26), for comparison)"] = _time(lambda n: [sla.expm(Z) for _ in range(n)], n, repeat)
     return res
 

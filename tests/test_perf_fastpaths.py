@@ -481,13 +481,13 @@ def test_expm_vl_within_its_truncation_bound_of_scipy(seed):
 
 def test_expm_vl_above_its_threshold_is_expm_ps():
     """Above ||Z||_1 = 0.2 the degree-8 polynomial is not accurate enough: expm_vl falls
-    back to the scaled degree-12 expm_ps, bit for bit."""
+    back to the scaled degree-12 expm_ps (of Z^T, the form it computes in), bit for bit."""
     from fmus.mr_ekf.ekf import expm_ps, expm_vl
 
     Z = _van_loan(np.random.default_rng(1), 13, 0.8, 1e-3)
     buf = np.empty((4, 26, 26))
     buf[0] = np.eye(26)
-    assert np.array_equal(expm_vl(Z, buf), expm_ps(Z))
+    assert np.array_equal(expm_vl(Z, buf), expm_ps(np.ascontiguousarray(Z.T)).T)
 
 
 def test_filter_run_with_the_fast_prediction_follows_the_reference_discretisation():
@@ -523,3 +523,60 @@ def test_filter_run_with_the_fast_prediction_follows_the_reference_discretisatio
         xw = f._Phi_w @ xu[:6]
         np.testing.assert_allclose(f.x[:6], xw, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(f.P, 0.5 * (Pr + Pr.T), rtol=1e-10, atol=1e-10 * np.abs(Pr).max())
+
+
+def test_short_form_correction_equals_the_joseph_form_along_a_run():
+    """The measurement correction P - K (P H^T)^T (_correct) against the Joseph form
+    (I-KH) P (I-KH)^T + K R K^T it replaced (_correct_joseph), from the same prior at every
+    update of a 300-step run: the first fix from the large P0 (where the short form cancels
+    most), position + heading, heading only. The same matrices to round-off."""
+    from fmus.common.geometry import wrap_angle
+    from fmus.mr_ekf.ekf import MrEkf
+
+    f = MrEkf()
+    rng = np.random.default_rng(8)
+    alpha = np.array([0.3, -1.2, 2.0])
+    for k in range(300):
+        eta_m = [0.3 + 0.01 * rng.standard_normal(), -0.2 + 0.01 * rng.standard_normal(), 0.05]
+        xl, P = f.x.tolist(), f.P.copy()
+        y = [eta_m[0] - xl[6] - xl[1], eta_m[1] - xl[7] - xl[3], wrap_angle(eta_m[2] - xl[8] - xl[5])]
+        PHt = P @ f.Ht
+        S = (f.H @ PHt).tolist()
+        for rows in ([0, 1, 2], [2], [0, 1]):
+            xa, Pa = f._correct(xl, P, PHt, S, rows, y, {})
+            xb, Pb = f._correct_joseph(xl, P, PHt, S, rows, y)
+            np.testing.assert_allclose(xa, xb, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(Pa, Pb, rtol=0, atol=1e-12 * np.abs(P).max())
+            np.testing.assert_allclose(np.diag(Pa), np.diag(Pb), rtol=1e-9)
+        f.step(eta_m, (k + 2) // 2, k + 1, rng.uniform(-3.0, 3.0, 3), alpha)
+
+
+def test_thrust_matrix_on_floats_is_the_array_formula():
+    """T(alpha) as plain floats (_thrust_l, the step's path) is thrust_matrix bit for bit:
+    azimuths, a fixed thruster at its alpha0 and failed thrusters' zero columns."""
+    from fmus.mr_ekf.ekf import MrEkf
+
+    fixed = MrEkf()
+    fixed._az_l, fixed._alpha0_l = [True, True, False], [0.0, 0.0, 1.3]  # a fixed bow thruster at 1.3 rad
+    rng = np.random.default_rng(3)
+    for f in (MrEkf(), fixed):
+        for _ in range(100):
+            al = rng.uniform(-4.0, 4.0, 3)
+            fl = rng.random(3) < 0.3
+            assert np.array_equal(np.array(f._thrust_l(al.tolist(), fl.tolist())), f.thrust_matrix(al, fl))
+
+
+def test_filter_step_takes_lists_and_arrays_alike():
+    """The adapter passes lists (converted entry by entry), the tests arrays (through numpy):
+    the same state after the same steps."""
+    from fmus.mr_ekf.ekf import MrEkf
+
+    a, b = MrEkf(), MrEkf()
+    rng = np.random.default_rng(6)
+    for k in range(20):
+        u, al = rng.uniform(-3, 3, 5), rng.uniform(-3, 3, 5)  # longer than n_thrusters, as from FMI
+        fl = [0.0, 1.0 if k > 10 else 0.0, 0.0, 0.0, 0.0]
+        eta = [0.01 * k, 0.0, 0.1]
+        a.step(eta, k // 2, k, u.tolist(), al.tolist(), fl)
+        b.step(np.array(eta), k // 2, k, u, al, np.array(fl))
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.P, b.P)

@@ -176,6 +176,7 @@ def expm_ps(Z: np.ndarray, buf: np.ndarray | None = None) -> np.ndarray:
 #: degree-8 Taylor for the filter's Van Loan matrix (expm_vl): used while ||Z||_1 <= 0.2
 _VL_THETA = 0.2
 _VL_COEF = np.array([[1.0 / math.factorial(3 * j + i) for i in range(3)] for j in range(3)])
+_ONES = np.ones(64)  # row sums by one matrix-vector product
 
 
 def expm_vl(Z: np.ndarray, buf: np.ndarray) -> np.ndarray:
@@ -191,38 +192,68 @@ def expm_vl(Z: np.ndarray, buf: np.ndarray) -> np.ndarray:
     to ||G dt|| is <= a^8 / 8! e^a <= 8e-11: Q_D to 1e-10 relative per step at worst
     (docs/PERFORMANCE.md; tests/test_perf_fastpaths.py compares with scipy.linalg.expm).
 
-    buf: scratch array (4, n, n) whose [0] holds the identity (as for expm_ps)."""
-    n = Z.shape[0]
-    if float(np.abs(Z, out=buf[3]).sum(axis=0).max()) > _VL_THETA:  # the 1-norm
-        return expm_ps(Z, buf)
-    buf[1] = Z
-    Z2 = np.matmul(Z, Z, out=buf[2])
-    Z3 = Z2 @ Z
-    B = (_VL_COEF @ buf[:3].reshape(3, n * n)).reshape(3, n, n)  # B_j = sum_i Z^i / (3j+i)!, i < 3
-    E = Z3 @ B[2]
+    Computed as exp(Z^T)^T by :func:`_expm_vl_rows` (the filter's form; the fallback is
+    expm_ps of Z^T). buf: scratch array (4, n, n) whose [0] holds the identity (as for expm_ps)."""
+    buf[1] = Z.T
+    return _expm_vl_rows(buf, 0).T
+
+
+def _expm_vl_rows(buf: np.ndarray, r0: int) -> np.ndarray:
+    """Rows r0: of exp(W) for W = buf[1], by :func:`expm_vl`'s method with the roles of rows and
+    columns exchanged: the filter keeps its Van Loan matrix transposed, W = Z^T, so that the
+    right half of exp(Z) it needs (F12 and F22) is the lower half of exp(W) = exp(Z)^T, rows
+    of C-ordered arrays. Gate: ||W||_inf = ||Z||_1 <= theta (the bound of expm_vl holds in
+    either norm). With the Horner order p(W) = B0 + (B1 + B2 W^3) W^3 (the B_j commute with
+    W^3), only the wanted rows of B_j enter the two last products (n - r0 by n, not n by n).
+    buf[1] is left as it is (the filter keeps its template there); the fallback expm_ps works
+    on a copy."""
+    W = buf[1]
+    n = W.shape[0]
+    if max(np.dot(np.abs(W, out=buf[3]), _ONES[:n]).tolist()) > _VL_THETA:  # the inf-norm of W
+        return expm_ps(W.copy())[r0:]
+    W2 = np.matmul(W, W, out=buf[2])
+    W3 = W2 @ W
+    # rows r0: of B_j = sum_i W^i / (3j+i)!, i < 3 (buf[:3, r0:] is one strided view)
+    B = (_VL_COEF @ buf[:3, r0:].reshape(3, (n - r0) * n)).reshape(3, n - r0, n)
+    E = B[2] @ W3
     E += B[1]
-    E = Z3 @ E
+    E = E @ W3
     E += B[0]
     return E
 
 
-def _inv_spd(S) -> np.ndarray:
+def _inv_spd_l(S) -> list:
     """Inverse of a 1x1..3x3 symmetric positive definite matrix (the innovation covariance,
-    given as nested lists), by the adjugate: np.linalg.inv costs ~20 us of call overhead for
-    such sizes. S >= R > 0, so it is well conditioned."""
+    given as nested lists), by the adjugate, as nested lists of floats: np.linalg.inv costs
+    ~20 us of call overhead for such sizes. S >= R > 0, so it is well conditioned."""
     k = len(S)
     if k == 1:
-        return np.array([[1.0 / S[0][0]]])
+        return [[1.0 / S[0][0]]]
     if k == 2:
         (a, b), (c, d) = S
         det = a * d - b * c
-        return np.array([[d / det, -b / det], [-c / det, a / det]])
+        return [[d / det, -b / det], [-c / det, a / det]]
     (a, b, c), (d, e, f), (g, h, i) = S
     A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * A + b * B + c * C
-    return np.array([[A, c * h - b * i, b * f - c * e],
-                     [B, a * i - c * g, c * d - a * f],
-                     [C, b * g - a * h, a * e - b * d]]) / det
+    return [[v / det for v in row] for row in ([A, c * h - b * i, b * f - c * e],
+                                                [B, a * i - c * g, c * d - a * f],
+                                                [C, b * g - a * h, a * e - b * d])]
+
+
+def _inv_spd(S) -> np.ndarray:
+    """:func:`_inv_spd_l` as an array."""
+    return np.array(_inv_spd_l(S))
+
+
+def _head_floats(v, n: int) -> list:
+    """The first n entries of a 1-D input (thrust, azimuths) as plain floats; a list is
+    converted entry by entry, anything else through numpy (its errors and shapes as before).
+    Fewer than n entries give a shorter list (the caller refuses it)."""
+    if type(v) is list:
+        return list(map(float, v[:n]))
+    a = np.asarray(v, float)[:n]
+    return a.tolist() if a.ndim == 1 else []
 
 
 # ---------------------------------------------------------------------------
@@ -329,7 +360,6 @@ class MrEkf:
         self._Minv_l, self._D_l = self.Minv.tolist(), self.D.tolist()  # plain floats for _predict
         self.th_x, self.th_y = v.x, v.y
         self.f_max, self.azimuth, self.alpha0 = v.f_max, v.azimuth, v.alpha0
-        self._neg_f_max = -np.asarray(self.f_max, float)
         self._az_l = np.asarray(v.azimuth, bool).tolist()  # plain copies for thrust_matrix
         self._alpha0_l = np.asarray(v.alpha0, float).tolist()
         self._th_x_l, self._th_y_l = np.asarray(v.x, float).tolist(), np.asarray(v.y, float).tolist()
@@ -346,6 +376,8 @@ class MrEkf:
         self._rowsets = {k: (np.ascontiguousarray(H[r]), self.Rdiag[r].copy())
                          for k, r in ((0, [2]), (2, [0, 1]), (3, [0, 1, 2]))}
         self._eye = np.eye(self.n)
+        self._ones_nn = np.ones(self.n * self.n)  # the sum of P's entries by one dot (finiteness check)
+        self._f_max_l = np.asarray(self.f_max, float).tolist()
         # state
         x = np.zeros(self.n)
         x[6:9] = p.eta0
@@ -362,6 +394,7 @@ class MrEkf:
         P[self.i_nu:, self.i_nu:] = np.diag(p.p0_nu)
         self.P = P
         self.failed = np.zeros(nt, dtype=bool)
+        self._failed_l = self.failed.tolist()
         # multirate memories, counters and monitoring outputs
         self.last_pos_count = 0
         self.last_head_count = 0
@@ -373,6 +406,7 @@ class MrEkf:
         self.head_consec = 0
         self.reacquired = 0  # re-acquisitions after gate_reacquire refusals in a row
         self.innov = np.zeros(3)
+        self._innov_l = [0.0, 0.0, 0.0]
         self.nis = 0.0
         self.nis_dof = 0
         self.nis_pos = 0.0
@@ -519,17 +553,17 @@ class MrEkf:
     # -- the filter step ---------------------------------------------------
     def _prepare(self, Teff, G_lf, dt, key) -> None:
         """(Re)build the scratch templates holding everything constant over a run of
-        predictions with the same thruster matrix, failure mask, dt and wave model:
-        the Van Loan matrix of :meth:`discretize_lf` with every entry that does not depend
-        on the state (the noise block G dt, -M^-1 D, M^-1 T(alpha), the constant entries of
-        R(psi) and M^-1 R(psi)^T), the flat indices of the entries that do (written by
-        :meth:`_predict` in one call), and the constant parts of the full Phi and Q_D."""
+        predictions with the same failure mask, dt and wave model: the Van Loan matrix of
+        :meth:`discretize_lf` with every entry that does not depend on the state (the noise
+        block G dt, -M^-1 D, the constant entries of R(psi) and M^-1 R(psi)^T), the flat
+        indices of the entries that do (written by :meth:`_predict` in one call) and of
+        M^-1 T(alpha) (written by :meth:`_set_thrust`), and the constant parts of the full
+        Phi^T and Q_D (the wave block)."""
         if key == self._tkey:
             return
         nt, nl, n = self.nt, self.nl, self.n
         m = nl + 1
         A = np.zeros((nl, nl))  # the state-independent part of A_lf, see _lf_parts
-        A[nl - 3:, 6:6 + nt] = self.Minv @ Teff  # d nu_dot / d d = M^-1 T, (7)
         A[nl - 3:, nl - 3:] = -self.MinvD
         A[2, nl - 1] = 1.0  # row 3 of R(psi): psi_dot = r, (2)
         A[nl - 3:, 5] = self.Minv[:, 2]  # column 3 of M^-1 R(psi)^T
@@ -543,43 +577,76 @@ class MrEkf:
         ij += [(nl - 3 + i, 2) for i in range(3)] + [(nl - 3 + i, j) for i in range(3) for j in (3, 4)]
         fi = [0, 1, 2, nl - 3, nl - 2, nl - 1]
         w = 2 * m  # Z[i, j] = -dt a and Z[m + j, m + i] = dt a;  Z[i, nl] = -dt f_i, Z[m + nl, m + i] = dt f_i
-        self._zidx = np.array([i * w + j for i, j in ij] + [i * w + nl for i in fi]
-                              + [(m + j) * w + m + i for i, j in ij] + [(m + nl) * w + m + i for i in fi])
+        zidx = ([i * w + j for i, j in ij] + [i * w + nl for i in fi]
+                + [(m + j) * w + m + i for i, j in ij] + [(m + nl) * w + m + i for i in fi])
+        # then d nu_dot / d d = -dt M^-1 T(alpha), (7): row-major (i, j), then its transposed copy
+        mt = [(nl - 3 + i, 6 + j) for i in range(3) for j in range(nt)]
+        zidx += [i * w + j for i, j in mt] + [(m + j) * w + m + i for i, j in mt]
+        # the template is kept transposed, W = Z^T (see _expm_vl_rows): Z[i, j] is W[j, i]
+        self._widx = np.array([(k % w) * w + k // w for k in zidx])
+        buf = np.empty((4, 2 * m, 2 * m))
+        buf[0] = np.eye(2 * m)
+        buf[1] = Z.T  # the Van Loan template lives in the exponential's scratch (no copy per step)
         Phi_w, Qd_w = self.wave_discrete(dt)
         Phi = np.zeros((n, n))
         Phi[:6, :6] = Phi_w
         Qf = np.zeros((n, n))
         Qf[:6, :6] = Qd_w
-        buf = np.empty((4, 2 * m, 2 * m))
-        buf[0] = np.eye(2 * m)
-        self._Z, self._Phi, self._Qf, self._buf, self._dt = Z, Phi, Qf, buf, dt
+        self._buf, self._Phi, self._Qf, self._dt = buf, Phi, Qf, dt
+        self._Minv_negdt_l = (-dt * self.Minv).tolist()
         self._Phi_w = Phi_w
+        # Phi_w is three decoupled 2x2 blocks (one per DOF, exact zeros elsewhere): xi+ on floats
+        blk = np.kron(np.eye(3), np.ones((2, 2))) != 0
+        self._Phi_w_l = Phi_w.tolist() if not Phi_w[~blk].any() else None
         self._set_thrust(Teff)
         self._tkey = key
 
     def _set_thrust(self, Teff) -> None:
-        """Write M^-1 T(alpha) into the Van Loan template (after _prepare; azimuths moved)."""
-        nl, nt, m, dt = self.nl, self.nt, self.nl + 1, self._dt
-        MT = self.Minv @ Teff
-        self._Z[nl - 3:nl, 6:6 + nt] = -dt * MT
-        self._Z[m + 6:m + 6 + nt, m + nl - 3:m + nl] = dt * MT.T
-        self._Teff = Teff
-        self._T_l = Teff.tolist()
+        """M^-1 T(alpha) for the Van Loan template (after _prepare; azimuths moved), written by
+        the next prediction together with the state-dependent entries (one indexed call).
+        Teff: T(alpha) as an array or as 3 lists of n_thrusters floats (rows X, Y, N)."""
+        T_l = Teff.tolist() if isinstance(Teff, np.ndarray) else Teff
+        T0, T1, T2 = T_l
+        # -dt M^-1 T on plain floats (a 3x3 by 3 x n_thrusters product), row by row
+        vals = []
+        for m0, m1, m2 in self._Minv_negdt_l:
+            vals += [m0 * a + m1 * b + m2 * c for a, b, c in zip(T0, T1, T2)]
+        vals += [-v for v in vals]
+        self._mt_vals = vals
+        self._T_l = T_l
+
+    def _thrust_l(self, al, fll) -> list:
+        """T(alpha) of (6) (:meth:`thrust_matrix`) as 3 lists of plain floats: column i is
+        [cos a_i, sin a_i, x_i sin a_i - y_i cos a_i], zero for a failed thruster."""
+        if False in self._az_l:  # fixed thrusters keep alpha0
+            al = [a if z else a0 for a, z, a0 in zip(al, self._az_l, self._alpha0_l)]
+        c = list(map(math.cos, al))
+        s = list(map(math.sin, al))
+        T = [c, s, [xi * si - yi * ci for xi, yi, ci, si in zip(self._th_x_l, self._th_y_l, c, s)]]
+        if True in fll:
+            T = [[0.0 if f else v for v, f in zip(row, fll)] for row in T]
+        return T
 
     def _predict(self, x, P, uu, dt):
+        """:meth:`_predict_l` on arrays: x, uu arrays in, x+ as an array out."""
+        xl, Pn = self._predict_l(np.asarray(x, float).tolist(), P, np.asarray(uu, float).tolist(), dt)
+        return np.array(xl), Pn
+
+    def _predict_l(self, xl, P, ul, dt):
         """One prediction over dt (after :meth:`_prepare`): nonlinear-consistent state step
         x+ = [Phi_w xi; z + int_0^dt e^{A s} ds f(z)] and P+ = Phi P Phi^T + Q_D, with A, Phi,
         Q_D from the exact ZOH/Van Loan discretisation of (10)-(11) (:meth:`discretize_lf`
         is the reference this fast path reproduces to round-off, tests/test_ekf_model.py).
+        xl: the state as plain floats; ul: the thrust u (N) per thruster, clipped, 0 if failed.
 
         Only 21 entries of A_lf and f_lf depend on the state (psi, b, nu): they are computed
         on plain floats (the 3x3 products R(psi) nu, M^-1 R(psi)^T b, M^-1 tau) and written
         into the Van Loan template with one indexed assignment; the exponential is
-        :func:`expm_vl` (degree-8 Taylor, error bound in docs/PERFORMANCE.md)."""
+        :func:`expm_vl` (degree-8 Taylor, error bound in docs/PERFORMANCE.md), of which only
+        the right half (F12, F22) is formed."""
         nl = self.nl
         m = nl + 1
         nt = self.nt
-        xl = x.tolist()
         psi = xl[8]
         c, s = math.cos(psi), math.sin(psi)
         b0, b1, b2 = xl[9:12]
@@ -587,39 +654,50 @@ class MrEkf:
         (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = self._Minv_l
         (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = self._D_l
         # tau = T (u + d) + R^T b - D nu, (7)-(8) with tau_env = +R^T b; nu_dot = M^-1 tau
-        ud = [ui + di for ui, di in zip(uu.tolist(), xl[12:12 + nt])]
-        T0, T1, T2 = self._T_l
-        t0 = sum([a * b for a, b in zip(T0, ud)]) + (c * b0 + s * b1) - (d00 * n0 + d01 * n1 + d02 * n2)
-        t1 = sum([a * b for a, b in zip(T1, ud)]) + (c * b1 - s * b0) - (d10 * n0 + d11 * n1 + d12 * n2)
-        t2 = sum([a * b for a, b in zip(T2, ud)]) + b2 - (d20 * n0 + d21 * n1 + d22 * n2)
+        t0 = t1 = t2 = 0  # T (u + d), summed as sum() does
+        for a0, a1, a2, ui, di in zip(*self._T_l, ul, xl[12:12 + nt]):
+            v = ui + di
+            t0 += a0 * v
+            t1 += a1 * v
+            t2 += a2 * v
+        t0 += (c * b0 + s * b1) - (d00 * n0 + d01 * n1 + d02 * n2)
+        t1 += (c * b1 - s * b0) - (d10 * n0 + d11 * n1 + d12 * n2)
+        t2 += b2 - (d20 * n0 + d21 * n1 + d22 * n2)
         f3, f4, f5 = (m00 * t0 + m01 * t1 + m02 * t2, m10 * t0 + m11 * t1 + m12 * t2,
                       m20 * t0 + m21 * t1 + m22 * t2)
         w0, w1 = -s * b0 + c * b1, -c * b0 - s * b1  # R'(psi)^T b (its 3rd entry is 0)
+        f0, f1 = c * n0 - s * n1, s * n0 + c * n1  # R(psi) nu, (2)
         a = [c, -s, s, c,  # R(psi), (2)
              -s * n0 - c * n1, c * n0 - s * n1,  # d(R nu)/dpsi = R'(psi) nu
              m00 * w0 + m01 * w1, m10 * w0 + m11 * w1, m20 * w0 + m21 * w1,  # M^-1 R'(psi)^T b
              m00 * c - m01 * s, m00 * s + m01 * c, m10 * c - m11 * s,  # M^-1 R(psi)^T, columns 1-2
              m10 * s + m11 * c, m20 * c - m21 * s, m20 * s + m21 * c,
-             c * n0 - s * n1, s * n0 + c * n1, n2, f3, f4, f5]  # f_lf = [R nu, 0, 0, nu_dot]
-        neg = -dt
-        vals = [neg * v for v in a]
-        vals += [dt * v for v in a]
-        Z = self._Z
-        Z.put(self._zidx, vals)
-        F = expm_vl(Z, self._buf)
-        Phi_a = F[m:, m:].T
+             f0, f1, n2, f3, f4, f5]  # f_lf = [R nu, 0, 0, nu_dot]
+        vals = [-dt * v for v in a]
+        vals += [-v for v in vals]
+        buf = self._buf
+        buf[1].put(self._widx, vals + self._mt_vals)
+        F = _expm_vl_rows(buf, m)  # [F12^T, F22^T] = [F12^T, Phi_a], m x 2m
+        Phi_a = F[:, m:]
         Phi, Qf = self._Phi, self._Qf
         Phi[6:, 6:] = Phi_a[:nl, :nl]
-        Qf[6:, 6:] = Phi_a[:nl, :] @ F[:m, m:m + nl]
-        xn = np.empty_like(x)
-        xn[:6] = self._Phi_w @ x[:6]
-        xn[6:] = x[6:] + Phi_a[:nl, nl]
-        xn[8] = wrap_angle(float(xn[8]))
+        np.matmul(Phi_a[:nl], F[:nl, :m].T, out=Qf[6:, 6:])  # Q_D = Phi_a F12 (Van Loan 1978)
         Pn = Phi @ P @ Phi.T
         Pn += Qf
+        # xi+ = Phi_w xi (constant wave block); z+ = z + dz, dz = last column of Phi_a
+        Pw = self._Phi_w_l
+        if Pw is None:  # not block-diagonal (never seen; kept general)
+            xn = (self._Phi_w @ np.array(xl[:6])).tolist()
+        else:
+            x0, x1, x2, x3, x4, x5 = xl[:6]
+            xn = [Pw[0][0] * x0 + Pw[0][1] * x1, Pw[1][0] * x0 + Pw[1][1] * x1,
+                  Pw[2][2] * x2 + Pw[2][3] * x3, Pw[3][2] * x2 + Pw[3][3] * x3,
+                  Pw[4][4] * x4 + Pw[4][5] * x5, Pw[5][4] * x4 + Pw[5][5] * x5]
+        xn += [zi + di for zi, di in zip(xl[6:], Phi_a[:nl, nl].tolist())]
+        xn[8] = wrap_angle(xn[8])
         return xn, Pn
 
-    def _update(self, x, P, em, pos_new, head_new, st):
+    def _update(self, xl, P, em, pos_new, head_new, st):
         """Measurement update with the channels that have a new sample (multirate delta
         functions: H_k = Delta_k H, READING-NOTES.md). Innovation gate: chi-square test per
         sensor on the *prior* S = H P H^T + R (so a grown P after a dropout widens it).
@@ -630,17 +708,18 @@ class MrEkf:
         cf. Simon 2006 sec. 7.4 on fading memory / divergence) and the sample is
         used. A single outlier is still refused; without this, an estimate that has
         drifted beyond the gate is never corrected again.
-        Joseph-form covariance update (Simon 2006, eq. 5.19), valid for any gain."""
-        xl = x.tolist()
+        xl: the state as plain floats; returns (x+ as plain floats, P+); the correction is
+        :meth:`_correct` (its Joseph-form reference: :meth:`_correct_joseph`)."""
         # (9): predicted measurement eta_LF + C_w xi; heading innovation wrapped to (-pi, pi]
         y = [em[0] - xl[6] - xl[1], em[1] - xl[7] - xl[3], wrap_angle(em[2] - xl[8] - xl[5])]
-        PHt = P @ self.Ht
-        S = (self.H @ PHt).tolist()
+        PHt = np.dot(P, self.Ht)
+        S = np.dot(self.H, PHt).tolist()
         Rd = self.Rdiag_l
         rows = []
         inflate = []  # (state index, innovation) of re-acquired channels
+        innov = st["innov"]
         if pos_new:
-            st["innov"][:2] = y[:2]
+            innov[:2] = y[:2]
             a, bb, d = S[0][0] + Rd[0], S[0][1], S[1][1] + Rd[1]
             det = a * d - bb * bb
             nis_p = (d * y[0] * y[0] - 2.0 * bb * y[0] * y[1] + a * y[1] * y[1]) / det
@@ -660,7 +739,7 @@ class MrEkf:
                 st["pos_rejected"] += 1
                 st["pos_consec"] += 1
         if head_new:
-            st["innov"][2] = y[2]
+            innov[2] = y[2]
             nis_h = y[2] * y[2] / (S[2][2] + Rd[2])
             st["nis_head"] = nis_h
             if self.p.gate_head <= 0 or nis_h <= self.p.gate_head or st["head_updates"] == 0:
@@ -678,23 +757,59 @@ class MrEkf:
                 st["head_consec"] += 1
         st["nis"], st["nis_dof"] = 0.0, 0
         if not rows:
-            return x, P
+            return xl, P
         if inflate:
             P = P.copy()
             for j, yj in inflate:
                 P[j, j] += yj * yj
-            PHt = P @ self.Ht
-            S = (self.H @ PHt).tolist()
-        Sr = [[S[i][j] + (Rd[i] if i == j else 0.0) for j in rows] for i in rows]
+            PHt = np.dot(P, self.Ht)
+            S = np.dot(self.H, PHt).tolist()
+        return self._correct(xl, P, PHt, S, rows, y, st)
+
+    def _correct(self, xl, P, PHt, S, rows, y, st):
+        """Kalman correction with the rows in use (0-1 position, 2 heading; always a
+        contiguous range): K = P H^T S^-1, x+ = x + K y, P+ = P - K (P H^T)^T (= P - K S K^T).
+        For the optimal gain this is the Joseph form (I-KH) P (I-KH)^T + K R K^T (Simon 2006,
+        eq. 5.19) expanded: it equals P - K H P - P H^T K^T + K S K^T, and K S = P H^T. With
+        the gain computed here the two agree to round-off (tests/test_perf_fastpaths.py
+        compares with :meth:`_correct_joseph` at every update of a run); the step's
+        0.5 (P + P^T) keeps P symmetric. 2 numpy calls for P+ instead of 7."""
+        Rd = self.Rdiag_l
+        r0, r1 = rows[0], rows[-1] + 1
+        (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = S
+        if r0 == 2:  # heading only
+            Si = [[1.0 / (s22 + Rd[2])]]
+        elif r1 == 2:  # position only
+            Si = _inv_spd_l([[s00 + Rd[0], s01], [s10, s11 + Rd[1]]])
+        else:
+            Si = _inv_spd_l([[s00 + Rd[0], s01, s02], [s10, s11 + Rd[1], s12], [s20, s21, s22 + Rd[2]]])
+        yr = y[r0:r1]
+        Sy = []  # S^-1 y
+        nis = 0.0
+        for row, yi in zip(Si, yr):
+            v = 0.0
+            for a, b in zip(row, yr):
+                v += a * b
+            Sy.append(v)
+            nis += yi * v
+        st["nis"] = nis
+        st["nis_dof"] = r1 - r0
+        PHr = PHt[:, r0:r1]  # P H_k^T of the rows in use
+        KD = np.dot(PHr, np.array([row + [v] for row, v in zip(Si, Sy)]))  # [K, K y] = P H^T [S^-1, S^-1 y]
+        xn = [a + b for a, b in zip(xl, KD[:, -1].tolist())]  # x + K y
+        xn[8] = wrap_angle(xn[8])
+        return xn, P - np.dot(KD[:, :-1], PHr.T)
+
+    def _correct_joseph(self, xl, P, PHt, S, rows, y):
+        """Reference for :meth:`_correct` (the filter's correction before the short form):
+        Joseph-form covariance update (Simon 2006, eq. 5.19), valid for any gain."""
+        Sr = [[S[i][j] + (self.Rdiag_l[i] if i == j else 0.0) for j in rows] for i in rows]
         Sinv = _inv_spd(Sr)
         yr = np.array([y[i] for i in rows])
         Hr, Rr = self._rowsets[len(rows) if rows[0] == 0 else 0]
-        PHr = PHt[:, rows]  # P H_k^T of the rows in use (a copy in its own layout, as before)
+        PHr = PHt[:, rows]
         K = PHr @ Sinv  # K = P H^T S^-1
-        Sy = Sinv @ yr
-        st["nis"] = float(yr @ Sy)
-        st["nis_dof"] = len(rows)
-        xn = x + PHr @ Sy  # = x + K y
+        xn = np.asarray(xl, float) + K @ yr
         xn[8] = wrap_angle(float(xn[8]))
         IKH = self._eye - K @ Hr
         Pn = IKH @ P @ IKH.T
@@ -711,7 +826,9 @@ class MrEkf:
 
         After the call the estimate is x_hat(t+h | measurements up to t): the outputs
         depend on the state only, there is no direct feedthrough. Atomic: all work is
-        done on copies, committed at the end; an exception leaves the filter unchanged."""
+        done on copies, committed at the end; an exception leaves the filter unchanged.
+        The state is handled as plain floats within the step (numpy costs ~1 us per call on
+        these 3-18 entry vectors), the covariance as an array."""
         Ts = self.p.Ts
         nt = self.nt
         if h is None:
@@ -721,20 +838,24 @@ class MrEkf:
             k = int(round(h / Ts))
             if k < 1 or abs(k * Ts - h) > 1e-9 * max(1.0, h):
                 raise InputError(f"communication step h = {h!r} s must be a whole multiple (>= 1) of Ts = {Ts!r} s")
-        em = [float(v) for v in eta_m]
-        if len(em) != 3 or not all(math.isfinite(v) for v in em):
+        em = list(map(float, eta_m))
+        if len(em) != 3 or not all(map(math.isfinite, em)):
             raise InputError(f"'eta_m' = {em!r} must be 3 finite numbers (n m, e m, psi rad)")
-        u = np.asarray(u, float)[:nt]
-        alpha = np.asarray(alpha, float)[:nt]
-        al = alpha.tolist()
-        if u.shape != (nt,) or alpha.shape != (nt,) or not all(math.isfinite(v) for v in u.tolist() + al):
+        ul = _head_floats(u, nt)
+        al = _head_floats(alpha, nt)
+        if len(ul) != nt or len(al) != nt or not all(map(math.isfinite, ul + al)):
             raise InputError(f"'thrust_cmd'/'alpha_cmd' must be {nt} finite numbers (N, rad)")
-        fl = np.zeros(nt, bool) if failed is None else np.array(failed, bool).reshape(-1)[:nt]
-        x, P = self.x, self.P  # never modified in place below (copied before any write)
+        if failed is None:
+            fll = [False] * nt
+        elif type(failed) is list and len(failed) >= nt:
+            fll = list(map(bool, failed[:nt]))
+        else:
+            fll = np.array(failed, bool).reshape(-1)[:nt].tolist()
+        P = self.P  # never modified in place below (copied before any write)
         # 1. failure flags: a newly failed thruster's d is set to 0 with zero variance
         #    (it has no effect any more); a restored one restarts from d = 0, P0.d.
-        if fl.tolist() != self.failed.tolist():
-            x, P = x.copy(), P.copy()
+        if fll != self._failed_l:
+            fl, x, P = np.array(fll, bool), self.x.copy(), P.copy()
             for i in np.flatnonzero(fl != self.failed):
                 j = self.i_d + i
                 x[j] = 0.0
@@ -742,36 +863,42 @@ class MrEkf:
                 P[:, j] = 0.0
                 if not fl[i]:
                     P[j, j] = self.p.p0_d[i]
-        st = dict(innov=self.innov.copy(), nis_pos=self.nis_pos, nis_head=self.nis_head,
+            xl = x.tolist()
+        else:
+            fl, xl = self.failed, self.x.tolist()
+        st = dict(innov=self._innov_l.copy(), nis_pos=self.nis_pos, nis_head=self.nis_head,
                   pos_updates=self.pos_updates, head_updates=self.head_updates,
                   pos_rejected=self.pos_rejected, head_rejected=self.head_rejected,
                   pos_consec=self.pos_consec, head_consec=self.head_consec, reacquired=self.reacquired)
         pos_new = int(pos_count) != self.last_pos_count
         head_new = int(head_count) != self.last_head_count
         if pos_new or head_new:
-            x, P = self._update(x, P, em, pos_new, head_new, st)
+            xl, P = self._update(xl, P, em, pos_new, head_new, st)
         else:
             st["nis"], st["nis_dof"] = 0.0, 0
-        fll = fl.tolist()
         key = (fll, Ts, self._wave_version)
         if key != self._tkey:
-            self._prepare(self.thrust_matrix(alpha, fl), self._lf_noise(fl), Ts, key)
+            self._prepare(self._thrust_l(al, fll), self._lf_noise(fl), Ts, key)
             self._alpha_key = al
         elif al != self._alpha_key:  # azimuths moved: only the M^-1 T(alpha) block changes
-            self._set_thrust(self.thrust_matrix(alpha, fl))
+            self._set_thrust(self._thrust_l(al, fll))
             self._alpha_key = al
-        uu = np.minimum(np.maximum(u, self._neg_f_max), self.f_max)  # what the plant can deliver
-        if True in fll:
-            uu[fl] = 0.0
+        # what the plant can deliver: u clipped to +-f_max, 0 for a failed thruster
+        uu = [0.0 if f else min(max(v, -c), c) for v, c, f in zip(ul, self._f_max_l, fll)]
         for _ in range(k):
-            x, P = self._predict(x, P, uu, Ts)
-        P = 0.5 * (P + P.T)
-        if not math.isfinite(float(x.sum() + P.sum())):
+            xl, P = self._predict_l(xl, P, uu, Ts)
+        P = P + P.T
+        P *= 0.5
+        if not math.isfinite(sum(xl) + float(np.dot(P.ravel(), self._ones_nn))):
             raise FloatingPointError("filter state became non-finite; step refused, state kept")
         # commit
-        self.x, self.P, self.failed = x, P, fl
+        self.x, self.P = np.array(xl), P
+        if fl is not self.failed:
+            self.failed, self._failed_l = fl, fll
         self.last_pos_count, self.last_head_count = int(pos_count), int(head_count)
-        self.innov = st["innov"]
+        if pos_new or head_new:
+            self._innov_l = st["innov"]
+            self.innov = np.array(st["innov"])
         self.nis, self.nis_dof = st["nis"], st["nis_dof"]
         self.nis_pos, self.nis_head = st["nis_pos"], st["nis_head"]
         self.pos_updates, self.head_updates = st["pos_updates"], st["head_updates"]
