@@ -500,15 +500,14 @@ class Execution:
         state: dict[str, Any] = {"version": -1, "fn": None}
 
         def resolve():
-            # Each value is read from an array the master keeps (published outputs, or the
-            # inputs it sets): one tolist() per distinct array and one itemgetter over their
-            # concatenation gives Python values, as get() does. A variable in neither (or a
-            # Boolean, which get() gives as bool) takes get() itself.
+            # Each value held in an array the master keeps (published outputs, or the inputs it
+            # sets) is read by one tolist() per distinct array and one itemgetter over their
+            # concatenation, which gives Python values, as get() does. The others (inputs set by
+            # manipulators, Booleans, which get() gives as bool) are read by get() itself.
             arrays: list = []
             where: dict[int, int] = {}  # id(array) -> offset of its values in the concatenation
-            picks = []
-            slow = False
-            for c, v in variables:
+            picks, fast_pos, others = [], [], []
+            for pos, (c, v) in enumerate(variables):
                 s = self._slaves[c]
                 src = None
                 oi = s.out_index.get(v)
@@ -519,29 +518,45 @@ class Execution:
                     if ii is not None and ii[0] in s.inputs:
                         src = (ii[0], s.inputs[ii[0]][1], ii[1])
                 if src is None or src[0] == "Boolean":
-                    slow = True
-                    break
+                    others.append((pos, c, v))
+                    continue
                 typ, arr, i = src
                 if id(arr) not in where:
                     where[id(arr)] = sum(len(a) for a in arrays)
                     arrays.append(arr)
                 picks.append(where[id(arr)] + i)
-            if slow or not picks:
-                get = self.get
+                fast_pos.append(pos)
+            get = self.get
+            if not picks:
                 state["fn"] = lambda: [get(c, v) for c, v in variables]
-            else:
-                ig = operator.itemgetter(*picks)
-                if len(arrays) == 1:
-                    a0 = arrays[0]
-                    state["fn"] = (lambda: [ig(a0.tolist())]) if len(picks) == 1 else (lambda: list(ig(a0.tolist())))
-                else:
-                    def fn(arrays=arrays):
-                        flat = []
-                        for a in arrays:
-                            flat += a.tolist()
-                        return [ig(flat)] if len(picks) == 1 else list(ig(flat))
+                state["version"] = self._layout_version
+                return
+            ig = operator.itemgetter(*picks)
+            one = len(picks) == 1
 
-                    state["fn"] = fn
+            def gather() -> list:
+                if len(arrays) == 1:
+                    flat = arrays[0].tolist()
+                else:
+                    flat = []
+                    for a in arrays:
+                        flat += a.tolist()
+                return [ig(flat)] if one else list(ig(flat))
+
+            if not others:
+                state["fn"] = gather
+            else:
+                n = len(variables)
+
+                def mixed() -> list:
+                    out = [None] * n
+                    for p, x in zip(fast_pos, gather()):
+                        out[p] = x
+                    for p, c, v in others:
+                        out[p] = get(c, v)
+                    return out
+
+                state["fn"] = mixed
             state["version"] = self._layout_version
 
         def read() -> list:
