@@ -258,13 +258,14 @@ class MrEkfFmu(FmuAdapter):
     def _wave_id_step(self, t, eta_m, pos_c, head_c) -> None:
         m = self.model
         wid = self.wave_id
-        wid.step(t, eta_m, int(pos_c) != m.last_pos_count, int(head_c) != m.last_head_count, m)
+        fits = wid.step(t, eta_m, int(pos_c) != m.last_pos_count, int(head_c) != m.last_head_count, m)
         for msg in wid.log:
             self.log(f"[{self.MODEL_NAME}:{self.instance_name}] wave_id: {msg}")
         wid.log.clear()
-        # the tunable wave.* parameters show the model in use, so _sync_wave keeps it
-        for i, val in zip(self._wave_vrs, m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()):
-            self._v[i] = val
+        if fits is not None:  # identified (only then can the model have changed)
+            # the tunable wave.* parameters show the model in use, so _sync_wave keeps it
+            for i, val in zip(self._wave_vrs, m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()):
+                self._v[i] = val
 
     def get_model_state(self) -> Any:
         return copy.deepcopy((self.model, self.wave_id))

@@ -548,12 +548,16 @@ class Execution:
             else:
                 n = len(variables)
 
+                cache = self._input_cache  # inputs set by set(), or read once: what get() returns for them
+                keyed = [(p, (c, v)) for p, c, v in others]
+
                 def mixed() -> list:
                     out = [None] * n
                     for p, x in zip(fast_pos, gather()):
                         out[p] = x
-                    for p, c, v in others:
-                        out[p] = get(c, v)
+                    for p, key in keyed:
+                        x = cache.get(key, cache)
+                        out[p] = get(*key) if x is cache else x
                     return out
 
                 state["fn"] = mixed
