@@ -548,6 +548,12 @@ def test_short_form_correction_equals_the_joseph_form_along_a_run():
             np.testing.assert_allclose(xa, xb, rtol=1e-12, atol=1e-15)
             np.testing.assert_allclose(Pa, Pb, rtol=0, atol=1e-12 * np.abs(P).max())
             np.testing.assert_allclose(np.diag(Pa), np.diag(Pb), rtol=1e-9)
+        # heading alone from the 3rd column of P H^T only (the step's path): the same floats
+        st_a, st_h = {}, {}
+        xa, Pa = f._correct(xl, P, PHt, S, [2], y, st_a)
+        xh, Ph = f._correct_head(xl, P, P[:, 8] + P[:, 5], S[2][2], y, st_h)
+        assert xh == xa and np.array_equal(Ph, Pa) and st_h == st_a
+        assert np.array_equal(P[:, 8] + P[:, 5], PHt[:, 2])
         f.step(eta_m, (k + 2) // 2, k + 1, rng.uniform(-3.0, 3.0, 3), alpha)
 
 

@@ -37,6 +37,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from itertools import repeat
+from operator import add, mul, neg, sub
 
 import numpy as np
 import scipy.linalg as sla
@@ -378,6 +380,7 @@ class MrEkf:
         self._eye = np.eye(self.n)
         self._ones_nn = np.ones(self.n * self.n)  # the sum of P's entries by one dot (finiteness check)
         self._f_max_l = np.asarray(self.f_max, float).tolist()
+        self._neg_f_max_l = [-c for c in self._f_max_l]
         # state
         x = np.zeros(self.n)
         x[6:9] = p.eta0
@@ -405,8 +408,7 @@ class MrEkf:
         self.pos_consec = 0  # consecutive refusals (gate lock-out recovery)
         self.head_consec = 0
         self.reacquired = 0  # re-acquisitions after gate_reacquire refusals in a row
-        self.innov = np.zeros(3)
-        self._innov_l = [0.0, 0.0, 0.0]
+        self._innov_l = [0.0, 0.0, 0.0]  # the innovation as plain floats (see innov)
         self.nis = 0.0
         self.nis_dof = 0
         self.nis_pos = 0.0
@@ -606,12 +608,10 @@ class MrEkf:
         the next prediction together with the state-dependent entries (one indexed call).
         Teff: T(alpha) as an array or as 3 lists of n_thrusters floats (rows X, Y, N)."""
         T_l = Teff.tolist() if isinstance(Teff, np.ndarray) else Teff
-        T0, T1, T2 = T_l
-        # -dt M^-1 T on plain floats (a 3x3 by 3 x n_thrusters product), row by row
-        vals = []
-        for m0, m1, m2 in self._Minv_negdt_l:
-            vals += [m0 * a + m1 * b + m2 * c for a, b, c in zip(T0, T1, T2)]
-        vals += [-v for v in vals]
+        cols = list(zip(*T_l))
+        # -dt M^-1 T on plain floats (a 3x3 by 3 x n_thrusters product), row-major
+        vals = [m0 * a + m1 * b + m2 * c for m0, m1, m2 in self._Minv_negdt_l for a, b, c in cols]
+        vals += [*map(neg, vals)]
         self._mt_vals = vals
         self._T_l = T_l
 
@@ -622,7 +622,7 @@ class MrEkf:
             al = [a if z else a0 for a, z, a0 in zip(al, self._az_l, self._alpha0_l)]
         c = list(map(math.cos, al))
         s = list(map(math.sin, al))
-        T = [c, s, [xi * si - yi * ci for xi, yi, ci, si in zip(self._th_x_l, self._th_y_l, c, s)]]
+        T = [c, s, [*map(sub, map(mul, self._th_x_l, s), map(mul, self._th_y_l, c))]]  # x s - y c
         if True in fll:
             T = [[0.0 if f else v for v, f in zip(row, fll)] for row in T]
         return T
@@ -673,8 +673,8 @@ class MrEkf:
              m00 * c - m01 * s, m00 * s + m01 * c, m10 * c - m11 * s,  # M^-1 R(psi)^T, columns 1-2
              m10 * s + m11 * c, m20 * c - m21 * s, m20 * s + m21 * c,
              f0, f1, n2, f3, f4, f5]  # f_lf = [R nu, 0, 0, nu_dot]
-        vals = [-dt * v for v in a]
-        vals += [-v for v in vals]
+        vals = [*map(mul, repeat(-dt), a)]  # -dt a (map: no Python frame per entry)
+        vals += [*map(neg, vals)]
         buf = self._buf
         buf[1].put(self._widx, vals + self._mt_vals)
         F = _expm_vl_rows(buf, m)  # [F12^T, F22^T] = [F12^T, Phi_a], m x 2m
@@ -693,7 +693,7 @@ class MrEkf:
             xn = [Pw[0][0] * x0 + Pw[0][1] * x1, Pw[1][0] * x0 + Pw[1][1] * x1,
                   Pw[2][2] * x2 + Pw[2][3] * x3, Pw[3][2] * x2 + Pw[3][3] * x3,
                   Pw[4][4] * x4 + Pw[4][5] * x5, Pw[5][4] * x4 + Pw[5][5] * x5]
-        xn += [zi + di for zi, di in zip(xl[6:], Phi_a[:nl, nl].tolist())]
+        xn += map(add, xl[6:], Phi_a[:nl, nl].tolist())
         xn[8] = wrap_angle(xn[8])
         return xn, Pn
 
@@ -712,8 +712,14 @@ class MrEkf:
         :meth:`_correct` (its Joseph-form reference: :meth:`_correct_joseph`)."""
         # (9): predicted measurement eta_LF + C_w xi; heading innovation wrapped to (-pi, pi]
         y = [em[0] - xl[6] - xl[1], em[1] - xl[7] - xl[3], wrap_angle(em[2] - xl[8] - xl[5])]
-        PHt = np.dot(P, self.Ht)
-        S = np.dot(self.H, PHt).tolist()
+        if pos_new:
+            PHt = np.dot(P, self.Ht)
+            S = np.dot(self.H, PHt).tolist()
+            s22 = S[2][2]
+        else:  # heading only: the 3rd column of P H^T, H_3 = e_psi + e_xi6 (9), and S_33
+            PHt = None
+            ph = P[:, 8] + P[:, 5]
+            s22 = ph.item(8) + ph.item(5)
         Rd = self.Rdiag_l
         rows = []
         inflate = []  # (state index, innovation) of re-acquired channels
@@ -740,7 +746,7 @@ class MrEkf:
                 st["pos_consec"] += 1
         if head_new:
             innov[2] = y[2]
-            nis_h = y[2] * y[2] / (S[2][2] + Rd[2])
+            nis_h = y[2] * y[2] / (s22 + Rd[2])
             st["nis_head"] = nis_h
             if self.p.gate_head <= 0 or nis_h <= self.p.gate_head or st["head_updates"] == 0:
                 rows.append(2)
@@ -762,9 +768,28 @@ class MrEkf:
             P = P.copy()
             for j, yj in inflate:
                 P[j, j] += yj * yj
-            PHt = np.dot(P, self.Ht)
-            S = np.dot(self.H, PHt).tolist()
+            if PHt is None:
+                ph = P[:, 8] + P[:, 5]
+                s22 = ph.item(8) + ph.item(5)
+            else:
+                PHt = np.dot(P, self.Ht)
+                S = np.dot(self.H, PHt).tolist()
+        if PHt is None:
+            return self._correct_head(xl, P, ph, s22, y, st)
         return self._correct(xl, P, PHt, S, rows, y, st)
+
+    def _correct_head(self, xl, P, ph, s22, y, st):
+        """:meth:`_correct` for the heading alone (rows [2]) from ph = P H_3^T (the 3rd column
+        of P H^T) and s22 = H_3 P H_3^T: S = s22 + R_psi is a scalar, K = ph / S one column and
+        K (P H^T)^T the outer product K ph^T, so no sums: the same floats as :meth:`_correct`
+        (tests/test_perf_fastpaths.py compares the two bit for bit)."""
+        si = 1.0 / (s22 + self.Rdiag_l[2])
+        sy = 0.0 + si * y[2]  # S^-1 y, summed as _correct does
+        st["nis"] = 0.0 + y[2] * sy
+        st["nis_dof"] = 1
+        xn = list(map(add, xl, (ph * sy).tolist()))  # x + K y, K y = P H^T (S^-1 y)
+        xn[8] = wrap_angle(xn[8])
+        return xn, P - np.multiply.outer(ph * si, ph)
 
     def _correct(self, xl, P, PHt, S, rows, y, st):
         """Kalman correction with the rows in use (0-1 position, 2 heading; always a
@@ -884,7 +909,10 @@ class MrEkf:
             self._set_thrust(self._thrust_l(al, fll))
             self._alpha_key = al
         # what the plant can deliver: u clipped to +-f_max, 0 for a failed thruster
-        uu = [0.0 if f else min(max(v, -c), c) for v, c, f in zip(ul, self._f_max_l, fll)]
+        if True in fll:
+            uu = [0.0 if f else min(max(v, -c), c) for v, c, f in zip(ul, self._f_max_l, fll)]
+        else:  # the same min(max(u, -f_max), f_max), by map
+            uu = list(map(min, map(max, ul, self._neg_f_max_l), self._f_max_l))
         for _ in range(k):
             xl, P = self._predict_l(xl, P, uu, Ts)
         P = P + P.T
@@ -898,7 +926,6 @@ class MrEkf:
         self.last_pos_count, self.last_head_count = int(pos_count), int(head_count)
         if pos_new or head_new:
             self._innov_l = st["innov"]
-            self.innov = np.array(st["innov"])
         self.nis, self.nis_dof = st["nis"], st["nis_dof"]
         self.nis_pos, self.nis_head = st["nis_pos"], st["nis_head"]
         self.pos_updates, self.head_updates = st["pos_updates"], st["head_updates"]
@@ -906,6 +933,16 @@ class MrEkf:
         self.pos_consec, self.head_consec, self.reacquired = st["pos_consec"], st["head_consec"], st["reacquired"]
 
     # -- views ---------------------------------------------------------------
+    @property
+    def innov(self) -> np.ndarray:
+        """Innovation of the last sample per channel (n m, e m, psi rad; accepted or not)."""
+        return np.array(self._innov_l)
+
+    @property
+    def innov_l(self) -> list:
+        """:attr:`innov` as plain floats (a copy; no array built)."""
+        return list(self._innov_l)
+
     @property
     def eta_hat(self) -> np.ndarray:
         return self.x[6:9].copy()

@@ -218,7 +218,7 @@ class MrEkfFmu(FmuAdapter):
         dg = diag.tolist()
         return (
             x[6:9] + x[m.i_nu:] + [x[1], x[3], x[5]] + x[9:12] + d
-            + m.innov.tolist() + [m.nis, m.nis_dof, m.nis_pos, m.nis_head, float(diag.sum())]
+            + m.innov_l + [m.nis, m.nis_dof, m.nis_pos, m.nis_head, float(diag.sum())]
             + dg[6:9] + dg[m.i_nu:]
             + [m.pos_updates, m.head_updates, m.pos_rejected, m.head_rejected, m.reacquired]
             + _wave_id_values(self.wave_id, m)
