@@ -238,9 +238,9 @@ def _inv_spd_l(S) -> list:
     (a, b, c), (d, e, f), (g, h, i) = S
     A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * A + b * B + c * C
-    return [[v / det for v in row] for row in ([A, c * h - b * i, b * f - c * e],
-                                                [B, a * i - c * g, c * d - a * f],
-                                                [C, b * g - a * h, a * e - b * d])]
+    a01, a02, a12 = c * h - b * i, b * f - c * e, c * d - a * f
+    a11, a21, a22 = a * i - c * g, b * g - a * h, a * e - b * d
+    return [[A / det, a01 / det, a02 / det], [B / det, a11 / det, a12 / det], [C / det, a21 / det, a22 / det]]
 
 
 def _inv_spd(S) -> np.ndarray:
@@ -820,7 +820,11 @@ class MrEkf:
         st["nis"] = nis
         st["nis_dof"] = r1 - r0
         PHr = PHt[:, r0:r1]  # P H_k^T of the rows in use
-        KD = np.dot(PHr, np.array([row + [v] for row, v in zip(Si, Sy)]))  # [K, K y] = P H^T [S^-1, S^-1 y]
+        SD = []  # [S^-1, S^-1 y] row by row, flat (np.array of a flat list is the cheaper call)
+        for row, v in zip(Si, Sy):
+            SD += row
+            SD.append(v)
+        KD = np.dot(PHr, np.array(SD).reshape(r1 - r0, r1 - r0 + 1))  # [K, K y] = P H^T [S^-1, S^-1 y]
         xn = [a + b for a, b in zip(xl, KD[:, -1].tolist())]  # x + K y
         xn[8] = wrap_angle(xn[8])
         return xn, P - np.dot(KD[:, :-1], PHr.T)
