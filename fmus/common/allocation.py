@@ -62,7 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from .geometry import wrap_angle
+from .geometry import thruster_rows, wrap_angle
 from .errors import ParameterError
 
 TINY = 1e-9  # relative: forces below TINY*f_max count as zero
@@ -259,11 +259,9 @@ class ThrustAllocator:
         else:
             z = []
         thrust, alpha = self._to_commands(z, owner_l, alpha_prev)
-        # tau_ach = T(alpha) thrust, (6); T on plain floats as in geometry.thruster_matrix, made
-        # from one flat list (cheaper than from nested lists)
-        c = [math.cos(a) for a in alpha]
-        s = [math.sin(a) for a in alpha]
-        T = np.array(c + s + [xi * si - yi * ci for xi, yi, ci, si in zip(self._x_l, self._y_l, c, s)])
+        # tau_ach = T(alpha) thrust, (6); T made from one flat list (cheaper than from nested lists)
+        c, s, m = thruster_rows(alpha, self._x_l, self._y_l)
+        T = np.array(c + s + m)
         a0, a1, a2 = tau_ach = T.reshape(3, self.n).dot(thrust).tolist()
         unmet = [t0 - a0, t1 - a1, t2 - a2]
         f0, f1, f2 = self._feas_l

@@ -7,6 +7,7 @@ nu = [u, v, r] (surge m/s, sway m/s, yaw rate rad/s), x forward, y starboard.
 from __future__ import annotations
 
 import math
+from operator import mul, sub
 
 import numpy as np
 
@@ -53,6 +54,13 @@ def thruster_matrix(alpha, x, y) -> np.ndarray:
     a = alpha.tolist() if isinstance(alpha, np.ndarray) else [float(v) for v in alpha]
     xs = x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
     ys = y.tolist() if isinstance(y, np.ndarray) else [float(v) for v in y]
-    c = [math.cos(v) for v in a]
-    s = [math.sin(v) for v in a]
-    return np.array([c, s, [xi * si - yi * ci for xi, yi, ci, si in zip(xs, ys, c, s)]])
+    return np.array(thruster_rows(a, xs, ys))
+
+
+def thruster_rows(alpha: list, x: list, y: list) -> tuple[list, list, list]:
+    """The three rows of T(alpha), eq. (6), as lists of plain floats: (cos a_i), (sin a_i),
+    (x_i sin a_i - y_i cos a_i); alpha in rad, x and y in m (lists, one entry per thruster).
+    The models' hot paths use it directly (:func:`thruster_matrix` is its array form)."""
+    c = list(map(math.cos, alpha))
+    s = list(map(math.sin, alpha))
+    return c, s, list(map(sub, map(mul, x, s), map(mul, y, c)))

@@ -38,13 +38,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from itertools import repeat
-from operator import add, mul, neg, sub
+from operator import add, mul, neg
 
 import numpy as np
 import scipy.linalg as sla
 
 from ..common.errors import InputError, ParameterError
-from ..common.geometry import drot, rot, thruster_matrix, wrap_angle
+from ..common.geometry import drot, rot, thruster_matrix, thruster_rows, wrap_angle
 from ..common.vessel import VesselParams
 
 DOFS = ("n", "e", "psi")
@@ -620,9 +620,7 @@ class MrEkf:
         [cos a_i, sin a_i, x_i sin a_i - y_i cos a_i], zero for a failed thruster."""
         if False in self._az_l:  # fixed thrusters keep alpha0
             al = [a if z else a0 for a, z, a0 in zip(al, self._az_l, self._alpha0_l)]
-        c = list(map(math.cos, al))
-        s = list(map(math.sin, al))
-        T = [c, s, [*map(sub, map(mul, self._th_x_l, s), map(mul, self._th_y_l, c))]]  # x s - y c
+        T = list(thruster_rows(al, self._th_x_l, self._th_y_l))
         if True in fll:
             T = [[0.0 if f else v for v, f in zip(row, fll)] for row in T]
         return T
