@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from master.engine.api import Observer
+from master.engine.api import Manipulator, Observer
 from master.engine.execution import Execution, SimulationError
 from master.engine.observers import CsvRecorder
 from master.system.ssd import load_ssd, write_ssd
@@ -29,6 +29,17 @@ def probe_dir(tmp_path_factory):
 def _chain(d, name, steps, conns, params=None):
     comps = {c: "probe.fmu" for c in steps}
     return load_ssd(write_ssd(d / f"{name}.ssd", comps, conns, step_sizes=steps, parameters=params or {}))
+
+
+class SetAt(Manipulator):
+    """Sets one input once, before the FMUs due at ``tick`` step."""
+
+    def __init__(self, tick, comp, var, value):
+        self.tick, self.comp, self.var, self.value = tick, comp, var, value
+
+    def manipulate(self, sim, tick, t):
+        if tick == self.tick:
+            sim.set(self.comp, self.var, self.value)
 
 
 class Trace(Observer):
@@ -187,22 +198,11 @@ def test_sim_access_get_set_is_due(probe_dir):
     ex = Execution(sysd)
     got = []
 
-    class M:
-        def start(self, sim, t0):
-            pass
-
-        def manipulate(self, sim, tick, t):
-            if tick == 4:
-                sim.set("a", "x", 7.5)
-
-        def stop(self, sim, t, err):
-            pass
-
     class O(Observer):
         def observe(self, sim, tick, t):
             got.append((tick, sim.is_due("b", tick), sim.get("a", "x"), sim.get("a", "y")))
 
-    ex.add_manipulator(M())
+    ex.add_manipulator(SetAt(4, "a", "x", 7.5))
     ex.add_observer(O())
     ex.run(0.4)
     assert [g[1] for g in got[:5]] == [True, False, True, False, True]
@@ -221,17 +221,6 @@ def test_batch_reader_gives_what_get_gives_value_and_type(probe_dir):
     others = [("a", "x"), ("b", "b_seen"), ("b", "b_in")]  # an unconnected input, Booleans: through get()
     seen = []
 
-    class M:
-        def start(self, sim, t0):
-            pass
-
-        def manipulate(self, sim, tick, t):
-            if tick == 3:
-                sim.set("a", "x", 2.5)
-
-        def stop(self, sim, t, err):
-            pass
-
     class O(Observer):
         def start(self, sim, t0):
             self.r = sim.reader(cols)
@@ -245,7 +234,7 @@ def test_batch_reader_gives_what_get_gives_value_and_type(probe_dir):
                 assert got == exp and [type(x) for x in got] == [type(x) for x in exp], (tick, got, exp)
             seen.append(want)
 
-    ex.add_manipulator(M())
+    ex.add_manipulator(SetAt(3, "a", "x", 2.5))
     ex.add_observer(O())
     ex.run(0.5)
     assert len(seen) == 11 and seen[-1][3] == 10 and ex.get("a", "x") == 2.5

@@ -297,8 +297,7 @@ class FmuAdapter(Fmi2Slave):
         if self._ts_vr is not None and step_size <= NOOP_STEP * v[self._ts_vr]:
             self._time = current_time + step_size  # a round-off step: nothing to sample
             return True
-        span = self._in_span
-        inputs = v[span] if span is not None else [v[i] for i in self._in_vrs]
+        inputs = self.input_values()
         try:
             with np.errstate(all="ignore"):  # never print numpy warnings on the host's stderr
                 outs = self.step_model(current_time, step_size, inputs)
@@ -315,6 +314,11 @@ class FmuAdapter(Fmi2Slave):
             return False
         self._time = current_time + step_size
         return True
+
+    def input_values(self) -> list[Any]:
+        """The current values of the inputs, in declaration order: what :meth:`step_model` gets."""
+        span = self._in_span
+        return self._v[span] if span is not None else [self._v[i] for i in self._in_vrs]
 
     def _non_finite(self, outs) -> str:
         """'name = value, ...' of the non-finite outputs (empty if none)."""

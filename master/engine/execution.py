@@ -526,10 +526,10 @@ class Execution:
                     arrays.append(arr)
                 picks.append(where[id(arr)] + i)
                 fast_pos.append(pos)
+            state["version"] = self._layout_version
             get = self.get
             if not picks:
                 state["fn"] = lambda: [get(c, v) for c, v in variables]
-                state["version"] = self._layout_version
                 return
             ig = operator.itemgetter(*picks)
             one = len(picks) == 1
@@ -561,7 +561,6 @@ class Execution:
                     return out
 
                 state["fn"] = mixed
-            state["version"] = self._layout_version
 
         def read() -> list:
             if state["version"] != self._layout_version:

@@ -131,7 +131,6 @@ class InProcessSlave(_Slave):
         for typ, (vr, val, ptr, n) in self._out_list:
             ii = [idx[x] for x in self.out_names[typ]]
             self._out_py.append((typ, ii, _getter(ii), val))
-        self._in_vrs = self.adapter._in_vrs
 
     def _drain_log(self) -> None:
         q = self.adapter.log_queue
@@ -180,9 +179,8 @@ class InProcessSlave(_Slave):
             if ok is False:
                 self._fail(f"do_step(t={t:.6g} s, h={self.h:g} s) returned False (fmi2Discard)", t)
         else:
-            v = ad._v
             try:
-                outs = ad.step_model(t, self.h, [v[i] for i in self._in_vrs])
+                outs = ad.step_model(t, self.h, ad.input_values())
                 ad._write_outputs(outs)
             except Exception as e:  # noqa: BLE001 - reported like an FMU failure
                 self._fail(f"step_model(t={t:.6g} s, h={self.h:g} s) failed: {type(e).__name__}: {e}", t)

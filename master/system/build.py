@@ -381,9 +381,11 @@ def hash_pyc(source: bytes, filename: str) -> bytes:
             + marshal.dumps(code))
 
 
-def _pyc_arc(arc: str) -> str:
-    """Archive path of the bytecode cache of the source at archive path ``arc``."""
-    return importlib.util.cache_from_source(arc)
+def _add_module(z: zipfile.ZipFile, f: Path, rel: str) -> None:
+    """Bundle the source ``f`` as ``resources/<rel>``, with its bytecode cache beside it."""
+    arc = f"resources/{rel}"
+    z.write(f, arc)
+    z.writestr(importlib.util.cache_from_source(arc), hash_pyc(f.read_bytes(), rel))
 
 
 def build_fmu(name: str, out_dir: Path | str = DEFAULT_OUT) -> Path:
@@ -436,11 +438,9 @@ def build_fmu(name: str, out_dir: Path | str = DEFAULT_OUT) -> Path:
         z.writestr(f"resources/{slave}.py", script)
         z.writestr(f"resources/{pkg}/__init__.py", f'"""dpcosim {name} bundle, sources {digest}"""\n')
         for f, arc in _sources(name):
-            z.write(f, f"resources/{pkg}/{arc}")
-            z.writestr(_pyc_arc(f"resources/{pkg}/{arc}"), hash_pyc(f.read_bytes(), f"{pkg}/{arc}"))
+            _add_module(z, f, f"{pkg}/{arc}")
         for f in sorted(rt.glob("*.py")):
-            z.write(f, f"resources/pythonfmu/{f.name}")
-            z.writestr(_pyc_arc(f"resources/pythonfmu/{f.name}"), hash_pyc(f.read_bytes(), f"pythonfmu/{f.name}"))
+            _add_module(z, f, f"pythonfmu/{f.name}")
         for arc, data, _note in binaries:
             z.writestr(arc, data)
         notes = "".join(f"{arc}: {note}\n" for arc, _data, note in binaries if note)
