@@ -218,3 +218,41 @@ def test_the_master_stops_at_initialization_when_an_fmu_refuses_its_parameters(s
     e = ei.value
     assert e.component == "ekf" and e.time == 0.0
     assert "fmi2ExitInitializationMode" in e.what and "D[2,2]" in e.what
+
+
+def test_a_step_is_quiet_on_numpy_errors_and_restores_the_hosts_error_state():
+    """doStep runs the model as under np.errstate(all="ignore") and leaves the caller's
+    numpy error state as it found it, also when the model raises."""
+    import warnings
+
+    from fmus.mr_ekf.fmu import MrEkfFmu
+
+    f = MrEkfFmu(instance_name="ekf", resources=None, visible=False)
+    f.setup_experiment(0.0)
+    f.enter_initialization_mode()
+    f.exit_initialization_mode()
+    real_step = f.step_model
+    seen = {}
+
+    def noisy(t, h, inputs):
+        seen["inside"] = np.geterr()
+        np.array([1.0]) / np.array([0.0])  # divide by zero: a RuntimeWarning unless ignored
+        np.sqrt(np.array([-1.0]))  # invalid
+        return real_step(t, h, inputs)
+
+    f.step_model = noisy
+    with np.errstate(divide="raise", invalid="warn"):
+        before = np.geterr()
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            assert f.do_step(0.0, 0.1)
+        assert not [x for x in w if issubclass(x.category, RuntimeWarning)]
+        assert set(seen["inside"].values()) == {"ignore"}
+        assert np.geterr() == before
+
+        def broken(t, h, inputs):
+            raise ValueError("model defect")
+
+        f.step_model = broken
+        assert f.do_step(0.1, 0.1) is False  # refused, logged, never raised
+        assert np.geterr() == before

@@ -81,6 +81,32 @@ NOOP_STEP = 1e-9
 _PINNED: dict[str, Any] = {}
 
 
+def _quiet_numpy():
+    """(enter, exit) for ``np.errstate(all="ignore")`` around one doStep: ``exit(enter())``.
+
+    numpy >= 2 keeps its error state in a context variable; setting it to an error
+    object made once costs two C calls, against about 1.7 us for entering and leaving a
+    new ``np.errstate`` (numpy 2.4), once per doStep of every FMU. The semantics are
+    errstate's own: the state is the thread's (and task's), and the caller's state is
+    restored on exit, also after an exception. Older numpy (or a changed private
+    layout): ``np.errstate`` itself."""
+    try:
+        from numpy._core._ufunc_config import _extobj_contextvar, _make_extobj
+
+        quiet = _make_extobj(all="ignore")
+        return (lambda: _extobj_contextvar.set(quiet)), _extobj_contextvar.reset
+    except Exception:  # noqa: BLE001 - any failure: the public, slower form
+        def enter():
+            e = np.errstate(all="ignore")
+            e.__enter__()
+            return e
+
+        return enter, (lambda e: e.__exit__(None, None, None))
+
+
+_QUIET_ENTER, _QUIET_EXIT = _quiet_numpy()
+
+
 def _span(vrs: list[int]) -> slice | None:
     """slice(a, b) if the value references are exactly a, a+1, ..., b-1 (b > a), else None."""
     if not vrs or vrs != list(range(vrs[0], vrs[0] + len(vrs))):
@@ -299,8 +325,11 @@ class FmuAdapter(Fmi2Slave):
             return True
         inputs = self.input_values()
         try:
-            with np.errstate(all="ignore"):  # never print numpy warnings on the host's stderr
+            quiet = _QUIET_ENTER()  # np.errstate(all="ignore"): never print numpy warnings on the host's stderr
+            try:
                 outs = self.step_model(current_time, step_size, inputs)
+            finally:
+                _QUIET_EXIT(quiet)
             if not math.isfinite(sum(outs)):  # cheap test first; names the outputs only if it fails
                 bad = self._non_finite(outs)
                 if bad:
