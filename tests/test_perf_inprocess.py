@@ -74,3 +74,24 @@ def test_inprocess_refuses_bad_parameter_like_fmi(system_dir):
     ex = InProcessExecution(sysd, parameters={"plant": {"sea.Hs": -1.0}})
     with pytest.raises(SimulationError, match="sea.Hs"):
         ex.run(1.0)
+
+
+def test_instruction_counts_are_read_from_callgrind_output_and_spans_checked(tmp_path, monkeypatch):
+    """The bench's --instructions figures: the total comes from callgrind's summary line
+    (older files: totals), and a span that cannot give a rate is refused before any run."""
+    from master.studies import profile
+
+    f = tmp_path / "cg.out"
+    f.write_text("# callgrind format\nversion: 1\nevents: Ir\nfn=(1) main\n3 17\nsummary: 123456789\n")
+    assert profile._callgrind_total(f) == 123456789
+    f.write_text("events: Ir\nfn=(1) main\n3 17\ntotals: 42\n")
+    assert profile._callgrind_total(f) == 42
+    f.write_text("events: Ir\nfn=(1) main\n")
+    with pytest.raises(RuntimeError, match="no 'summary:'"):
+        profile._callgrind_total(f)
+    for span in ((30.0, 10.0), (0.0, 10.0), (5.0, 5.0)):
+        with pytest.raises(ValueError, match="T1 < T2"):
+            profile.count_instructions("b", tmp_path, span=span, valgrind="/bin/true")
+    monkeypatch.setattr("shutil.which", lambda name: None)
+    with pytest.raises(RuntimeError, match="valgrind is not on PATH"):
+        profile.count_instructions("b", tmp_path)

@@ -286,6 +286,76 @@ def measure_subprocess(kind: str, fmu_dir, scenario: str = "case1", stop_time: f
     raise RuntimeError(f"measurement {kind} failed (exit {p.returncode}):\n{p.stderr[-3000:]}")
 
 
+def _callgrind_total(path) -> int:
+    """The total instruction count (event Ir) of a callgrind output file."""
+    text = _Path(path).read_text(errors="replace")
+    for line in text.splitlines():
+        if line.startswith(("summary:", "totals:")):
+            return int(line.split()[1])
+    raise RuntimeError(f"{path}: no 'summary:' or 'totals:' line (not a callgrind output file?)")
+
+
+def count_instructions(kind: str, fmu_dir, scenario: str = "case1", span: tuple[float, float] = (10.0, 30.0),
+                       valgrind: str | None = None, timeout: float | None = 3600.0) -> dict[str, Any]:
+    """Instructions executed by one engine (callgrind's Ir count), for two stop times T1 < T2
+    of the same scenario, each in a fresh process under ``valgrind --tool=callgrind``.
+
+    The difference I(T2) - I(T1) is the cost of (T2 - T1) s of stepping, without the process
+    start, the imports and the set-up, which both runs share; I(T1) - T1 x (that rate) is the
+    start-up. Instruction counts repeat exactly for the same code, inputs and interpreter,
+    whatever else the machine is doing, so this is the figure that compares two versions of
+    the code on a shared machine (wall and CPU seconds drift there by tens of per cent).
+    Seconds per instruction are not constant (memory, branches), so this is not an RTF.
+
+    The interpreter is ``sys.executable`` resolved through symlinks: under a wrapper script
+    (pyenv's shim) valgrind would count the shell instead."""
+    import shutil
+    import tempfile
+
+    vg = valgrind or shutil.which("valgrind")
+    if vg is None:
+        raise RuntimeError("valgrind is not on PATH; install it (Debian: apt install valgrind) for --instructions")
+    t1, t2 = float(span[0]), float(span[1])
+    if not 0.0 < t1 < t2:
+        raise ValueError(f"instruction span {span!r}: need 0 < T1 < T2 (s)")
+    py = _os.path.realpath(_sys.executable)
+    env = dict(_os.environ)
+    for k, v in SINGLE_THREAD_ENV.items():
+        env.setdefault(k, v)
+    root = _Path(__file__).resolve().parents[2]
+    env["PYTHONPATH"] = str(root) + (_os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    totals = {}
+    with tempfile.TemporaryDirectory(prefix="dpcosim_cg_") as tmp:
+        for T in (t1, t2):
+            out = _Path(tmp) / f"cg_{kind}_{T:g}.out"
+            cmd = [vg, "--tool=callgrind", f"--callgrind-out-file={out}", py, "-m", "master.studies.profile",
+                   "--kind", kind, "--fmus", str(fmu_dir), "--scenario", scenario, "--stop-time", repr(T),
+                   "--no-breakdown"]
+            p = _subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout, cwd=str(root))
+            if p.returncode != 0 or not out.exists():
+                raise RuntimeError(f"callgrind run of {kind} to {T:g} s failed (exit {p.returncode}):\n"
+                                   f"{p.stderr[-3000:]}")
+            totals[T] = _callgrind_total(out)
+    per_s = (totals[t2] - totals[t1]) / (t2 - t1)
+    return {"kind": kind, "span_s": [t1, t2], "instructions": {f"{T:g}": n for T, n in totals.items()},
+            "per_simulated_s": per_s, "startup": totals[t1] - t1 * per_s}
+
+
+def print_instructions(res: dict[str, dict], out=None) -> None:
+    out = out or _sys.stdout
+    print("instructions (callgrind Ir; exact for a given code and interpreter, whatever the load):", file=out)
+    for k, r in res.items():
+        t1, t2 = r["span_s"]
+        print(f"  {KINDS[k]:64s} {r['per_simulated_s'] / 1e6:8.2f} M per simulated s ({t1:g}-{t2:g} s)   "
+              f"start-up {r['startup'] / 1e9:6.2f} G", file=out)
+    if "a" in res and "b" in res:
+        print(f"  a/b, instructions per simulated s           {res['a']['per_simulated_s'] / res['b']['per_simulated_s']:6.3f}",
+              file=out)
+    if "a" in res and "c" in res:
+        print(f"  c/a, instructions per simulated s           {res['c']['per_simulated_s'] / res['a']['per_simulated_s']:6.3f}",
+              file=out)
+
+
 def _main(argv=None) -> int:
     import argparse
 
@@ -365,6 +435,12 @@ def bench_main(argv=None) -> int:
                     help="also: campaign of 8 scenarios on 1 vs 2 local worker processes (speed-up)")
     ap.add_argument("--only-campaign", action="store_true", help="only the --campaign figures")
     ap.add_argument("--campaign-stop-time", type=float, default=200.0, help="duration of each campaign scenario, s")
+    ap.add_argument("--instructions", action="store_true",
+                    help="also: instructions per simulated second of each engine under callgrind (valgrind), from "
+                         "two runs to --instructions-span T1 T2; exact on a shared machine (minutes per engine)")
+    ap.add_argument("--only-instructions", action="store_true", help="only the --instructions figures")
+    ap.add_argument("--instructions-span", type=float, nargs=2, default=(10.0, 30.0), metavar=("T1", "T2"),
+                    help="stop times (s) of the two callgrind runs; their difference is measured (default 10 30)")
     ap.add_argument("--json", type=_Path, default=None, help="also write all figures here")
     a = ap.parse_args(argv)
     limit_blas_threads()
@@ -380,7 +456,7 @@ def bench_main(argv=None) -> int:
     print(f"{sc.name}: {sc.duration:g} s simulated, rates {sc.rates}; {platform.machine()} Python "
           f"{platform.python_version()}, {_os.cpu_count()} CPUs, load average {_loadavg()} (shared machine: "
           f"absolute times drift, ratios count); BLAS threads 1; each engine in a fresh process", flush=True)
-    only = a.only_long or a.only_campaign
+    only = a.only_long or a.only_campaign or a.only_instructions
     if not only:
         runs: dict[str, list[dict]] = {k: [] for k in a.engines}
         for i in range(a.repeat):
@@ -438,6 +514,14 @@ def bench_main(argv=None) -> int:
                 extra = (f", RSS at loop start {r['rss_loop_start_kb'] / 1024:.1f} MB, at end "
                          f"{r['rss_loop_end_kb'] / 1024:.1f} MB")
             print(f"  {KINDS[k]:64s} peak {r['peak_rss_kb'] / 1024:6.1f} MB{extra}")
+    if a.instructions or a.only_instructions:
+        ins = {}
+        for k in a.engines:
+            print(f"  callgrind: {KINDS[k]} to {a.instructions_span[0]:g} s and {a.instructions_span[1]:g} s ...",
+                  flush=True)
+            ins[k] = count_instructions(k, fmu_dir, a.scenario, tuple(a.instructions_span))
+        report["instructions"] = ins
+        print_instructions(ins)
     if a.long or a.only_long:
         report["long"] = long_run(fmu_dir, a.scenario, a.long_duration)
     if a.campaign or a.only_campaign:
