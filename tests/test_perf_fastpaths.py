@@ -586,3 +586,105 @@ def test_filter_step_takes_lists_and_arrays_alike():
         a.step(eta, k // 2, k, u.tolist(), al.tolist(), fl)
         b.step(np.array(eta), k // 2, k, u, al, np.array(fl))
     assert np.array_equal(a.x, b.x) and np.array_equal(a.P, b.P)
+
+
+# ---------------------------------------------------------------------------
+# MR-EKF adapter: the wave model's outputs and the tunable-parameter check, cached per model
+# ---------------------------------------------------------------------------
+def _ekf_fmu(**params):
+    from fmus.mr_ekf.fmu import MrEkfFmu
+    from tests.fmi_util import inprocess_adapter
+
+    return inprocess_adapter(MrEkfFmu, "ekf", **params)
+
+
+def _ekf_fmu_step(f, idx, k):
+    f.set_real([idx["eta_m.n"], idx["eta_m.psi"], idx["thrust_cmd[1]"]],
+               [0.02 * math.sin(0.7 * k), 0.01 * math.sin(0.2 * k), 2.0 + math.sin(0.1 * k)])
+    f.set_integer([idx["pos.count"], idx["head.count"]], [k // 2 + 1, k + 1])
+    assert f.do_step(0.1 * k, 0.1)
+
+
+def test_filter_fmu_wave_outputs_and_tunable_check_follow_every_change_of_the_wave_model():
+    """The outputs' wave model (cached by the identity of the model's wave_params_l) equal the
+    reference _wave_id_values after a tunable set, an FMU-state restore to another wave model
+    and a direct set_wave_model, with the same types; a tunable set still reaches the model."""
+    from fmus.mr_ekf.fmu import _wave_id_values
+
+    f, idx = _ekf_fmu()
+    names = [f._vars[i].name for i in f._out_vrs]
+    tail = names.index("wave_id.runs")
+
+    def check():
+        outs = f._outputs()
+        want = _wave_id_values(f.wave_id, f.model)
+        assert outs[tail:] == want and list(map(type, outs[tail:])) == list(map(type, want))
+        m = f.model
+        assert m.wave_params_l == m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()
+        assert [f._v[i] for i in f._wave_vrs] == m.wave_params_l  # the parameters show the model
+
+    for k in range(5):
+        _ekf_fmu_step(f, idx, k)
+    check()
+    saved = f._get_fmu_state()
+    f.set_real([idx["wave.omega0.e"], idx["wave.sigma.psi"]], [3.0, 0.02])
+    _ekf_fmu_step(f, idx, 5)
+    assert f.model.omega0[1] == 3.0 and f.model.sigma[2] == 0.02
+    check()
+    f._set_fmu_state(saved)  # the former wave model, in a new model object
+    assert f.model.omega0[1] != 3.0
+    _ekf_fmu_step(f, idx, 5)
+    assert f.model.omega0[1] != 3.0  # the restored parameters agree with the restored model
+    check()
+    f.model.set_wave_model([4.0, 4.1, 4.2], [0.2, 0.2, 0.2], [0.01, 0.01, 0.01])  # as wave_id does
+    for i, val in zip(f._wave_vrs, f.model.wave_params_l):  # as _wave_id_step does
+        f._v[i] = val
+    _ekf_fmu_step(f, idx, 6)
+    check()
+    f._v[idx["wave.lambda.n"]] = 0.3  # a host's set between steps is seen at the next step
+    _ekf_fmu_step(f, idx, 7)
+    assert f.model.lam[0] == 0.3
+    check()
+
+
+def test_wave_identifier_due_and_window_trim_equal_the_plain_formulation():
+    """WaveIdentifier.due tests the trigger before the window (the same verdict as
+    `full and trigger`), and observe trims from the oldest sample only when it is due; both
+    against the plain formulation along a record with a dropout, a heading turn and ids."""
+    from fmus.mr_ekf.wave_id import LoopConfig, WaveIdentifier
+
+    def trim_reference(w, t):  # observe's former trim: scan from the first sample
+        t0 = t - w.cfg.window
+        for ts, cols in ((w.tp, (w.n, w.e)), (w.th, (w.psi,))):
+            k = 0
+            while k < len(ts) and ts[k] < t0 - 1e-9:
+                k += 1
+            if k:
+                del ts[:k]
+                for c in cols:
+                    del c[:k]
+
+    cfg = LoopConfig(interval=30.0, window=20.0, heading_threshold=0.1)
+    w, ref = WaveIdentifier(cfg), WaveIdentifier(cfg)  # ref: records untrimmed, then the former trim
+    big = LoopConfig(interval=30.0, window=1e6, heading_threshold=0.1)
+    verdicts = set()
+    for k in range(900):
+        t = 0.1 * k
+        pos_new, head_new = k % 2 == 0 and not 200 <= k < 260, not 400 <= k < 420
+        psi = 0.0 if t < 50.0 else 0.3
+        eta = [0.01 * math.sin(t), 0.0, psi]
+        w.observe(t, eta, pos_new, head_new)
+        ref.cfg = big  # record as observe does, with a window that trims nothing ...
+        WaveIdentifier.observe(ref, t, eta, pos_new, head_new)
+        ref.cfg = cfg
+        trim_reference(ref, t)  # ... then the former trim
+        assert (w.tp, w.n, w.e, w.th, w.psi) == (ref.tp, ref.n, ref.e, ref.th, ref.psi), k
+        full = any(len(ts) > 1 and (ts[-1] - ts[0]) * (1.0 + 1.5 / (len(ts) - 1)) >= w.cfg.window
+                   for ts in (w.tp, w.th))
+        want = full and (w.heading_pending or t - w.last_id >= w.cfg.interval - 1e-9)
+        got = w.due(t)
+        assert got is want, (k, got, want)
+        verdicts.add((full, got))
+        if got:  # as step() does after an identification
+            w.last_id, w.heading_pending = t, False
+    assert verdicts == {(False, False), (True, False), (True, True)}

@@ -418,6 +418,11 @@ class MrEkf:
     # -- wave model --------------------------------------------------------
     def _set_wave(self, omega0, lam, sigma) -> None:
         self.Aw, self.Ew = wave_matrices(omega0, lam, sigma)
+        #: the wave model (4) in use as 9 plain floats, omega0 (rad/s), lambda (1), sigma per DOF
+        #: (n, e, psi): a new list at every change of the model (never modified in place), so a
+        #: reader may cache what it derives from it by the list's identity (the FMU's outputs)
+        self.wave_params_l = (np.asarray(omega0, float).tolist() + np.asarray(lam, float).tolist()
+                              + np.asarray(sigma, float).tolist())
         self._wave_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._wave_version = getattr(self, "_wave_version", -1) + 1
         self._tkey = None  # prediction templates must be rebuilt
@@ -600,6 +605,10 @@ class MrEkf:
         # Phi_w is three decoupled 2x2 blocks (one per DOF, exact zeros elsewhere): xi+ on floats
         blk = np.kron(np.eye(3), np.ones((2, 2))) != 0
         self._Phi_w_l = Phi_w.tolist() if not Phi_w[~blk].any() else None
+        # ... and its 12 block entries flat, in the order _predict_l uses them
+        Pl = self._Phi_w_l
+        self._Phi_w_blk = (None if Pl is None else
+                           [Pl[i][j] for k in (0, 2, 4) for i, j in ((k, k), (k, k + 1), (k + 1, k), (k + 1, k + 1))])
         self._set_thrust(Teff)
         self._tkey = key
 
@@ -683,14 +692,14 @@ class MrEkf:
         Pn = Phi @ P @ Phi.T
         Pn += Qf
         # xi+ = Phi_w xi (constant wave block); z+ = z + dz, dz = last column of Phi_a
-        Pw = self._Phi_w_l
+        Pw = self._Phi_w_blk
         if Pw is None:  # not block-diagonal (never seen; kept general)
             xn = (self._Phi_w @ np.array(xl[:6])).tolist()
-        else:
+        else:  # per DOF k the 2x2 block of Phi_w on (xi_2k-1, xi_2k); e_ij = Phi_w[i, j]
             x0, x1, x2, x3, x4, x5 = xl[:6]
-            xn = [Pw[0][0] * x0 + Pw[0][1] * x1, Pw[1][0] * x0 + Pw[1][1] * x1,
-                  Pw[2][2] * x2 + Pw[2][3] * x3, Pw[3][2] * x2 + Pw[3][3] * x3,
-                  Pw[4][4] * x4 + Pw[4][5] * x5, Pw[5][4] * x4 + Pw[5][5] * x5]
+            e00, e01, e10, e11, e22, e23, e32, e33, e44, e45, e54, e55 = Pw
+            xn = [e00 * x0 + e01 * x1, e10 * x0 + e11 * x1, e22 * x2 + e23 * x3, e32 * x2 + e33 * x3,
+                  e44 * x4 + e45 * x5, e54 * x4 + e55 * x5]
         xn += map(add, xl[6:], Phi_a[:nl, nl].tolist())
         xn[8] = wrap_angle(xn[8])
         return xn, Pn

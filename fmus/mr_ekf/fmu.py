@@ -206,22 +206,32 @@ class MrEkfFmu(FmuAdapter):
         self._delivered = bool(params["thr.delivered"])
         idx = self._index
         self._wave_vrs = [idx[f"wave.{k}.{d}"] for k in ("omega0", "lambda", "sigma") for d in _DOF]
+        # the nine wave.* parameters are one contiguous run of value references (declared per DOF):
+        # _sync_wave compares that slice with the model's values in the same order, kept per model
+        lo = min(self._wave_vrs)
+        self._wave_span = slice(lo, lo + 9)
+        self._wave_perm = [self._wave_vrs.index(lo + q) for q in range(9)]  # slice position -> model order
+        assert sorted(self._wave_vrs) == list(range(lo, lo + 9))
+        self._wave_seen = None  # the model's wave_params_l that _wave_in_vr_order was made from
+        self._wave_in_vr_order: list = []
         self.wave_id = _make_wave_id(params, self.model)  # None if disabled
 
     def _outputs(self) -> list[Any]:
         m = self.model
-        x, P = m.x.tolist(), m.P
+        x = m.x.tolist()
         nt = m.nt
         d = [0.0] * MAX_THRUSTERS
         d[:nt] = x[12:12 + nt]
-        diag = P.diagonal()
+        diag = m.P.diagonal()
         dg = diag.tolist()
+        wid = self.wave_id
         return (
             x[6:9] + x[m.i_nu:] + [x[1], x[3], x[5]] + x[9:12] + d
             + m.innov_l + [m.nis, m.nis_dof, m.nis_pos, m.nis_head, float(diag.sum())]
             + dg[6:9] + dg[m.i_nu:]
             + [m.pos_updates, m.head_updates, m.pos_rejected, m.head_rejected, m.reacquired]
-            + _wave_id_values(self.wave_id, m)
+            + ([wid.runs, wid.updates, wid.refusals] if wid is not None else [0, 0, 0])
+            + m.wave_params_l  # = _wave_id_values(wid, m), without three tolist() per step
         )
 
     def initial_outputs(self):
@@ -229,10 +239,14 @@ class MrEkfFmu(FmuAdapter):
 
     def _sync_wave(self) -> None:
         """Tunable wave parameters: apply a change through set_wave_model (no estimate jump)."""
-        vals = [self._v[i] for i in self._wave_vrs]
         m = self.model
-        cur = m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()
-        if vals != cur:
+        cur = m.wave_params_l  # omega0, lambda, sigma per DOF, as plain floats
+        if cur is not self._wave_seen:  # a new model or a new wave model: reorder once
+            self._wave_in_vr_order = [cur[k] for k in self._wave_perm]
+            self._wave_seen = cur
+        # one C-level slice compare per step (the same verdict as comparing in model order)
+        if self._v[self._wave_span] != self._wave_in_vr_order:
+            vals = [self._v[i] for i in self._wave_vrs]
             try:
                 m.set_wave_model(vals[0:3], vals[3:6], vals[6:9])
             except ParameterError as e:
@@ -259,12 +273,13 @@ class MrEkfFmu(FmuAdapter):
         m = self.model
         wid = self.wave_id
         fits = wid.step(t, eta_m, int(pos_c) != m.last_pos_count, int(head_c) != m.last_head_count, m)
-        for msg in wid.log:
-            self.log(f"[{self.MODEL_NAME}:{self.instance_name}] wave_id: {msg}")
-        wid.log.clear()
+        if wid.log:
+            for msg in wid.log:
+                self.log(f"[{self.MODEL_NAME}:{self.instance_name}] wave_id: {msg}")
+            wid.log.clear()
         if fits is not None:  # identified (only then can the model have changed)
             # the tunable wave.* parameters show the model in use, so _sync_wave keeps it
-            for i, val in zip(self._wave_vrs, m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()):
+            for i, val in zip(self._wave_vrs, m.wave_params_l):
                 self._v[i] = val
 
     def get_model_state(self) -> Any:
@@ -313,6 +328,7 @@ def _wave_id_outputs() -> list[Var]:
 
 
 def _wave_id_values(wid, m) -> list[Any]:
+    """The wave_id.* outputs (reference for the inlined form in MrEkfFmu._outputs)."""
     c = (wid.runs, wid.updates, wid.refusals) if wid is not None else (0, 0, 0)
     return list(c) + m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()
 

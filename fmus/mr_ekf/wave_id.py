@@ -777,24 +777,30 @@ class WaveIdentifier:
             self.tp.append(t)
             self.n.append(float(eta_m[0]))
             self.e.append(float(eta_m[1]))
-        # keep the last `window` seconds
+        # keep the last `window` seconds (the oldest sample tested first: at most one or two
+        # samples leave per step, and usually none)
         t0 = t - self.cfg.window
+        lim = t0 - 1e-9
         for ts, cols in ((self.tp, (self.n, self.e)), (self.th, (self.psi,))):
-            k = 0
-            while k < len(ts) and ts[k] < t0 - 1e-9:
+            if not ts or ts[0] >= lim:
+                continue
+            k = 1
+            while k < len(ts) and ts[k] < lim:
                 k += 1
-            if k:
-                del ts[:k]
-                for c in cols:
-                    del c[:k]
+            del ts[:k]
+            for c in cols:
+                del c[:k]
 
     def due(self, t: float) -> bool:
         if self.last_id is None:
             return False
+        # the trigger first (a plain comparison, false at almost every step), then whether the
+        # window is full: the same verdict as `full and trigger`, without the scan per step
+        if not (self.heading_pending or t - self.last_id >= self.cfg.interval - 1e-9):
+            return False
         # full: the recorded span reaches the window to within 1.5 sample intervals
-        full = any(len(ts) > 1 and (ts[-1] - ts[0]) * (1.0 + 1.5 / (len(ts) - 1)) >= self.cfg.window
+        return any(len(ts) > 1 and (ts[-1] - ts[0]) * (1.0 + 1.5 / (len(ts) - 1)) >= self.cfg.window
                    for ts in (self.tp, self.th))
-        return full and (self.heading_pending or t - self.last_id >= self.cfg.interval - 1e-9)
 
     def identify_now(self) -> dict[str, DofFit]:
         series = {}
