@@ -63,11 +63,8 @@ def capture(scenario: str, stop_time: float, fmu_dir: Path) -> dict:
     """Run the scenario in-process and record, per model: a deep copy before its first
     step, the arguments of every step and what each returned (and, for the filter,
     whose step returns nothing, the state after it)."""
-    from master.engine.inprocess import InProcessExecution
-    from master.engine.observers import EventManipulator, IseObserver
     from master.studies.runner import ensure_built
     from master.system.scenario import load_scenario
-    from master.system.ssd import load_ssd
 
     fmu_dir = ensure_built(fmu_dir, quiet=True)
     sc = load_scenario(scenario).with_overrides(duration=stop_time)
@@ -88,15 +85,24 @@ def capture(scenario: str, stop_time: float, fmu_dir: Path) -> dict:
 
         cls.step = wrapped
     try:
-        ex = InProcessExecution(load_ssd(fmu_dir / "SystemStructure.ssd"), mode="model", algorithm="gauss-seidel",
-                                parameters=sc.fmu_parameters(), step_sizes=sc.rates or None)
-        ex.add_manipulator(EventManipulator(sc.events()))
-        ex.add_observer(IseObserver())
-        ex.run(sc.duration)
+        run_inprocess(sc, fmu_dir)
     finally:
         for comp, f in originals.items():
             _cls(comp).step = f
     return rec
+
+
+def run_inprocess(sc, fmu_dir: Path) -> None:
+    """Run a loaded scenario in-process (model mode, as the captures are made)."""
+    from master.engine.inprocess import InProcessExecution
+    from master.engine.observers import EventManipulator, IseObserver
+    from master.system.ssd import load_ssd
+
+    ex = InProcessExecution(load_ssd(fmu_dir / "SystemStructure.ssd"), mode="model", algorithm="gauss-seidel",
+                            parameters=sc.fmu_parameters(), step_sizes=sc.rates or None)
+    ex.add_manipulator(EventManipulator(sc.events()))
+    ex.add_observer(IseObserver())
+    ex.run(sc.duration)
 
 
 def replay(r: dict, steps: int | None = None) -> float:

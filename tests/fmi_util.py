@@ -101,3 +101,17 @@ def assert_config_refused(f: "Fmu", needle: str, h: float = 0.1) -> None:
     else:
         raise AssertionError("doStep after a refused configuration was not refused")
     assert any("doStep" in m and needle in m for m in f.messages), f.messages
+
+
+def inprocess_adapter(cls, name: str, **params):
+    """An FMU adapter class instantiated in-process (no FMI), initialised with ``params``
+    (variable name -> value, set through its typed setter): (adapter, name -> value reference)."""
+    f = cls(instance_name=name, resources=None, visible=False)
+    f.setup_experiment(0.0)
+    f.enter_initialization_mode()
+    idx = f._index
+    for k, v in params.items():
+        {"Real": f.set_real, "Integer": f.set_integer, "Boolean": f.set_boolean}[f._vars[idx[k]].type]([idx[k]], [v])
+    f.exit_initialization_mode()
+    assert f._failed_reason is None, f._failed_reason
+    return f, idx

@@ -27,6 +27,7 @@ from fmus.common.vessel import BIS_M
 from fmus.dp_pid.fmu import DpPidFmu
 from fmus.dtvsc.fmu import DtvscFmu
 from fmus.mr_ekf.fmu import MrEkfFmu
+from tests.fmi_util import inprocess_adapter
 from master.studies.vessel_id import VesselInterface, from_main_dimensions, identify, vessel_parameters
 from master.system.ssd import load_ssd, write_ssd
 from tests.fmus_testing import build_hull100
@@ -161,15 +162,7 @@ def test_unwrapped_azimuth_command_is_continuous_across_pi():
 
 
 def _ekf(**params):
-    f = MrEkfFmu(instance_name="ekf", resources=None, visible=False)
-    f.setup_experiment(0.0)
-    f.enter_initialization_mode()
-    idx = f._index
-    for k, v in params.items():
-        {"Real": f.set_real, "Integer": f.set_integer, "Boolean": f.set_boolean}[f._vars[idx[k]].type]([idx[k]], [v])
-    f.exit_initialization_mode()
-    assert f._failed_reason is None, f._failed_reason
-    return f, idx
+    return inprocess_adapter(MrEkfFmu, "ekf", **params)
 
 
 def test_filter_takes_every_step_as_a_sample_without_counters():
