@@ -238,3 +238,47 @@ def test_batch_reader_gives_what_get_gives_value_and_type(probe_dir):
     ex.add_observer(O())
     ex.run(0.5)
     assert len(seen) == 11 and seen[-1][3] == 10 and ex.get("a", "x") == 2.5
+
+
+@pytest.mark.parametrize("engine", ["fmi", "inprocess-adapter"])
+def test_unchanged_inputs_are_not_set_again_and_a_manipulated_input_is_restored(probe_dir, engine, monkeypatch):
+    """A consumer at twice its producer's rate gets each new value once (an FMI 2.0 input keeps
+    its last set value), sees the connection's value at every step as before, and an input a
+    manipulator set is overwritten by the connection at the next transfer, although the
+    connected value itself did not change."""
+    from master.engine.inprocess import InProcessExecution
+    from master.system import build
+
+    monkeypatch.setitem(build.FMU_SPECS, "probe", ("tests.fmus_testing.probe.fmu", "ProbeFmu"))
+    sysd = _chain(probe_dir, f"skip_{engine}", {"p": 0.1, "q": 0.05}, [("p", "y", "q", "x")], {"p": {"time_gain": 1.0}})
+    ex = Execution(sysd) if engine == "fmi" else InProcessExecution(sysd, mode="adapter")
+    calls = []
+    seen = []
+
+    class Count(Observer):
+        def start(self, sim, t0):
+            sim.get("q", "x_seen"), sim.get("p", "y")  # exposed now: a new output layout resends all inputs
+            q = sim._slaves["q"]
+            table = q._set if engine == "fmi" else q._setters
+            real = table["Real"]
+
+            def counting(*a):
+                calls.append(sim.tick)
+                return real(*a)
+
+            table["Real"] = counting
+
+        def observe(self, sim, tick, t):
+            if tick > 0:
+                seen.append((tick - 1, sim.get("q", "x_seen"), sim.get("p", "y")))
+
+    ex.add_observer(Count())
+    ex.add_manipulator(SetAt(5, "q", "x", 99.0))  # an odd tick: p does not step, its y is unchanged
+    ex.run(20 * DT)
+    # q stepped at every tick with p's latest output (p steps first, at the even ticks)
+    for tick, x_seen, _ in seen:
+        assert x_seen == pytest.approx((tick // 2 + 1) * 0.1), tick
+    assert seen[5][1] != 99.0
+    # one set per new value (the even ticks); at tick 5 the manipulator's own set, then the
+    # transfer's, which restores the connected value
+    assert calls == sorted([k for k in range(20) if k % 2 == 0] + [5, 5])

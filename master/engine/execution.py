@@ -244,6 +244,7 @@ class _Slave:
             self.published[t][: len(arr)] = arr
         self._in_list = list(self.inputs.items())
         self._out_list = list(self.outputs.items())
+        self._pushed: dict[str, bytes] = {}  # type -> the input values last set, see push_inputs
         self._pub_list = [(self.published[t], v[1]) for t, v in self.outputs.items()]
 
     def publish(self) -> None:
@@ -258,11 +259,22 @@ class _Slave:
             raise SimulationError(self.name, t, f"{what} returned fmi2{STATUS.get(status, status)}", list(self.log))
 
     def push_inputs(self, t: float) -> None:
+        """Set the connected inputs of each type in one fmi2Set call, unless the FMU holds
+        exactly these values already: an FMI 2.0 input keeps its last set value (FMI 2.0.4
+        sec. 2.1.7), and a consumer that steps faster than its producer would otherwise be
+        sent the same values again at every step (the plant gets each thrust command twice).
+        Any other setting of this FMU (:meth:`write`) and a new array layout forget what was
+        sent, so the next push sets every input."""
         c = self.fmu.component
+        pushed = self._pushed
         for typ, (vr, val, ptr, n) in self._in_list:
+            b = val.tobytes()
+            if pushed.get(typ) == b:
+                continue
             st = self._set[typ](c, vr, n, ptr)
             if st > fmi2Warning:
                 self.check(st, f"fmi2Set{typ}", t)
+            pushed[typ] = b
 
     def pull_outputs(self, t: float) -> None:
         c = self.fmu.component
@@ -296,6 +308,7 @@ class _Slave:
     def write(self, var: str, value, t: float) -> None:
         typ, vr, val = self._single(var)
         val[0] = _cast(typ, value)
+        self._pushed.pop(typ, None)  # the FMU's inputs may now differ from the last push
         self.check(self._set[typ](self.fmu.component, vr, 1, val), f"fmi2Set{typ}({var}={value!r})", t)
 
 

@@ -144,14 +144,23 @@ class InProcessSlave(_Slave):
 
     # ---- the calls that replace FMI
     def push_inputs(self, t: float) -> None:
+        # as _Slave.push_inputs: values the model holds already are not set again
+        pushed = self._pushed
         if self.mode == "adapter":
             for typ, ii, val, conv in self._in_py:
-                self._setters[typ](ii, val.tolist())
+                b = val.tobytes()
+                if pushed.get(typ) != b:
+                    self._setters[typ](ii, val.tolist())
+                    pushed[typ] = b
             if self.adapter.log_queue:
                 self._drain_log()
             return
         v = self.adapter._v
         for typ, ii, val, conv in self._in_py:
+            b = val.tobytes()
+            if pushed.get(typ) == b:
+                continue
+            pushed[typ] = b
             if typ == "Real":
                 for i, x in zip(ii, val.tolist()):
                     v[i] = x
@@ -195,6 +204,7 @@ class InProcessSlave(_Slave):
         return _py(v.type, out[0])
 
     def write(self, var: str, value, t: float) -> None:
+        self._pushed.pop(self.vars[var].type, None)  # the model's inputs may now differ from the last push
         v = self.vars[var]
         self._setters[v.type]([self.adapter._index[var]], [_cast(v.type, value)])
         if self.adapter.log_queue:
