@@ -20,50 +20,52 @@ EPS = np.finfo(float).eps
 
 
 def _hull_reference(hw, times, cbr, sbr, L, B):
-    """hull_factors, then the plain weighted sums; with the sums of the absolute terms, which
-    bound the rounding of any other order of the same sums."""
+    """hull_factors, then the plain weighted sums; with the amplitude sums sum_i W_i |sin theta_i|
+    (W_i = a_i, and a_i k_i (L^2 + B^2) / (L^2 - B^2): |F| <= 1, |G| <= (L^2 + B^2) / (L^2 - B^2)), which
+    scale the interpolant's error bound, and the reference's own rounding of g."""
     cbr, sbr = np.asarray(cbr, float)[:, None], np.asarray(sbr, float)[:, None]
     F, G = hull_factors(hw.k, cbr, sbr, L, B)
     sth = hw.sin_theta(times)
     disp = [float(np.sum(sth[j] * F[j] * hw.a)) for j in range(len(times))]
     slope = [float(np.sum(sth[j] * G[j] * hw.ak)) for j in range(len(times))]
-    if L == 0.0 and B == 0.0:
-        return disp, slope, np.sum(np.abs(sth * hw.a), 1), np.sum(np.abs(sth * hw.ak), 1), np.zeros(len(times))
+    amp_d = np.sum(np.abs(sth) * hw.a, 1)
+    amp_s = np.sum(np.abs(sth) * hw.ak, 1) * (L * L + B * B) / (L * L - B * B)
     u, v = 0.5 * L * hw.k * cbr, 0.5 * B * hw.k * sbr
     from fmus.vessel_plant.waves import _sinc_g
 
-    su, gu = _sinc_g(u)
-    sv, gv = _sinc_g(v)
-    abs_d = np.sum(np.abs(sth * hw.a * su * sv), 1)
-    abs_s = np.sum(np.abs(sth * hw.ak) * (L * L * np.abs(gu * sv) + B * B * np.abs(su * gv)) / (L * L - B * B), 1)
+    su, _ = _sinc_g(u)
+    sv, _ = _sinc_g(v)
     # the reference's own rounding of g = 3 (sinc - cos) / u^2 where it takes the closed form
-    # (|u| >= 1e-2): sinc and cos rounded to eps each, so 6 eps / u^2 (the fast path may take
-    # the polynomial there, which is exact to a few ulps)
+    # (|u| >= 1e-2): sinc and cos rounded to eps each, so 6 eps / u^2 (the interpolant is built
+    # on the series below |u| = 1, exact to a few ulps)
     err_gu = np.where(np.abs(u) >= 1e-2, 6.0 * EPS / np.maximum(u * u, 1e-300), 0.0)
     err_gv = np.where(np.abs(v) >= 1e-2, 6.0 * EPS / np.maximum(v * v, 1e-300), 0.0)
     err_s = np.sum(np.abs(sth * hw.ak) * (L * L * err_gu * np.abs(sv) + B * B * np.abs(su) * err_gv)
                    / (L * L - B * B), 1)
-    return disp, slope, abs_d, abs_s, err_s
+    return disp, slope, amp_d, amp_s, err_s
 
 
 def _assert_hull_close(hw, got, times, cbr, sbr, L, B):
-    """hull_motion against the reference: the factors differ by a few ulps (the 3 of g and
-    1/(L^2 - B^2) folded into the weights, the series by Horner) and the sums are in BLAS
-    order, so |got - ref| <= (n + 16) eps sum_i |term_i| (the summation bound n eps of Higham
-    1993, plus a few ulps per term), plus the reference's own rounding of g where the fast path
-    takes the Taylor polynomial of v instead of the closed form."""
-    disp, slope, abs_d, abs_s, err_s = _hull_reference(hw, times, cbr, sbr, L, B)
-    tol = (hw.n + 16) * EPS
+    """hull_motion (HullInterpolant) against the reference, to the interpolant's bound (docstring
+    of HullInterpolant): the truncation bound of the degree-p interpolant, the left-out terms
+    (HULL_DROP) and the rounding, (n + 16 + 4 (p + 1)) eps (the factors at the points to a few ulps,
+    the coefficients and the Chebyshev sum, the summation bound n eps of Higham 1993), all relative
+    to the amplitude sum_i W_i |sin theta_i|; plus the reference's own rounding of g."""
+    from fmus.vessel_plant.waves import HULL_DEGREE, HULL_DROP
+
+    disp, slope, amp_d, amp_s, err_s = _hull_reference(hw, times, cbr, sbr, L, B)
+    hi = hw.hull_interpolant(L, B)
+    tol = hi.truncation_bound() + HULL_DROP + (hw.n + 16 + 4 * (HULL_DEGREE + 1)) * EPS
     for j in range(len(times)):
-        assert abs(got[0][j] - disp[j]) <= tol * abs_d[j], (j, got[0][j], disp[j])
-        assert abs(got[1][j] - slope[j]) <= tol * abs_s[j] + err_s[j], (j, got[1][j], slope[j])
+        assert abs(got[0][j] - disp[j]) <= tol * amp_d[j], (j, got[0][j], disp[j])
+        assert abs(got[1][j] - slope[j]) <= tol * amp_s[j] + err_s[j], (j, got[1][j], slope[j])
 
 
 @pytest.mark.parametrize("psis", [[0.1], [0.3, -2.0], [math.radians(60.0) + 1e-4, 0.2]])
 def test_hull_motion_is_hull_factors_and_the_weighted_sums(psis):
     """(W3a)-(W3b) by hull_motion = hull_factors, then sum_i sin(theta_i) a_i F_i and
-    sum_i sin(theta_i) a_i k_i G_i, to the rounding bound of the sums, also when a
-    component's argument is small enough for the series (beta_r near 90 deg)."""
+    sum_i sin(theta_i) a_i k_i G_i, to the interpolant's bound, also when a component's
+    argument is small enough for the series (beta_r near 90 deg)."""
     hw = _waves()
     L, B = 2.27, 0.4
     beta = math.radians(150.0)
@@ -78,53 +80,71 @@ def test_hull_motion_is_hull_factors_and_the_weighted_sums(psis):
 
 
 @pytest.mark.parametrize("sbr", [0.0, 1e-300, -1e-5, 2e-3, -0.02, 0.03, 0.5])
-def test_hull_motion_series_prefix_is_the_masked_series(sbr):
-    """The series of _sinc_g on the prefix of small arguments only (the head sea of Case 1:
-    beta_r near 180 deg, v = (B/2) k sin beta_r small for the long waves and not for the short
-    ones), also for a zero or tiny argument: the masked reference to the rounding bound. One
-    node (the plant's step, sin theta from the phase) and three nodes (angle addition)."""
+def test_hull_motion_small_arguments(sbr):
+    """The head sea of Case 1 (beta_r near 180 deg, v = (B/2) k sin beta_r small for the long
+    waves and not for the short ones), also a zero or tiny argument, and the same on the u row
+    (beta_r near 90 deg): the reference to the interpolant's bound. One node (the plant's step,
+    sin theta from the phase) and three nodes (angle addition)."""
     hw = _waves()
     L, B = 2.27, 0.4
     for times in ([40.0], [40.0, 40.025, 40.05]):
-        q = len(times)
-        cbr = [-math.sqrt(1.0 - sbr * sbr)] * q
-        sb = [sbr * (1.0 + 0.1 * j) for j in range(q)]
+        sb = [sbr * (1.0 + 0.1 * j) for j in range(len(times))]
+        cbr = [-math.sqrt(1.0 - v * v) for v in sb]  # a direction: cos^2 + sin^2 = 1 (the interpolant takes its angle)
         _assert_hull_close(hw, hw.hull_motion(times, cbr, sb, L, B), times, cbr, sb, L, B)
-        # the same on the u row: beta_r near 90 deg (and L, B swapped roles do not matter)
         _assert_hull_close(hw, hw.hull_motion(times, sb, cbr, L, B), times, sb, cbr, L, B)
-    # a zero beam: every v is 0 and takes the series
+    # a zero beam: every v is 0
     _assert_hull_close(hw, hw.hull_motion([40.0], [0.6], [0.8], L, 0.0), [40.0], [0.6], [0.8], L, 0.0)
 
 
-@pytest.mark.parametrize("v_max", [0.0, 1e-300, 1e-5, 1e-2, 0.1, 0.5])
-def test_v_polynomial_is_sinc_and_g_to_rounding(v_max):
-    """The Taylor polynomial of (sinc v, g(v)/3) in sin^2 beta_r that _hull_node takes when every
-    |v| <= V_POLY, against sin v / v and (sin v - v cos v) / v^3 evaluated exactly (rational
-    arithmetic on the double v, the sine and cosine series to 30 terms: truncation below
-    1e-60): within 4 eps (a few roundings of terms that decrease from 1; the first term left
-    out is below V_POLY^16 / 17! = 4e-20)."""
+def test_hull_interpolant_over_all_directions_and_its_bound():
+    """HullInterpolant against hull_factors on the series (_sinc_g_series) over random beta_r in
+    (-pi, pi] and near 180 deg, for Case 1's and Case 2's seas: within its bound; the truncation
+    bound itself below 1.2e-17 (kappa_max w = HULL_KAPPA_W, degree HULL_DEGREE); and a function of
+    beta_r alone: a fresh interpolant gives the same doubles as one that has visited many windows."""
+    from fmus.vessel_plant.waves import HULL_DEGREE, HULL_DROP, HullInterpolant, _sinc_g_series
+
+    L, B = 2.27, 0.4
+    rng = np.random.default_rng(12)
+    for hw in (HarmonicWaves(1.0 / 600.0, 7.97, 3.3, 100, 0.5, 3.0, seed=1), _waves()):
+        hi = HullInterpolant(hw.k, hw.a, hw.ak, L, B)
+        assert hi.truncation_bound() <= 1.2e-17
+        tol = hi.truncation_bound() + HULL_DROP + (hw.n + 16 + 4 * (HULL_DEGREE + 1)) * EPS
+        amp_s_w = hw.ak * (L * L + B * B) / (L * L - B * B)
+        brs = np.concatenate([rng.uniform(-math.pi, math.pi, 300), math.pi + rng.uniform(-0.03, 0.03, 100)])
+        probes = []
+        for br in brs:
+            c, s = math.cos(br), math.sin(br)
+            sth = np.sin(rng.uniform(0.0, 2.0 * math.pi, hw.n))
+            d, sl = hi.at(c, s, sth)
+            F, G = hull_factors(hw.k, c, s, L, B, _sinc_g_series)
+            assert abs(d - float(np.sum(hw.a * F * sth))) <= tol * float(np.sum(hw.a * np.abs(sth)))
+            assert abs(sl - float(np.sum(hw.ak * G * sth))) <= tol * float(np.sum(amp_s_w * np.abs(sth)))
+            probes.append((c, s, sth, d, sl))
+        fresh = HullInterpolant(hw.k, hw.a, hw.ak, L, B)
+        for c, s, sth, d, sl in probes[::-37]:
+            assert fresh.at(c, s, sth) == (d, sl)
+
+
+@pytest.mark.parametrize("u", [0.0, 1e-300, 1e-5, 9.99e-3, 1e-2, 0.1, 0.5, 0.999, 1.0, 1.5, 3.0, 30.0])
+def test_sinc_g_series_is_sinc_and_g_to_rounding(u):
+    """_sinc_g_series (the interpolant's factors) against sin u / u and 3 (sin u - u cos u) / u^3
+    evaluated exactly (rational arithmetic on the double u, the sine and cosine series to 150 terms):
+    within 4 eps by the series (|u| < 1, first term left out below 1 / 21! = 2e-20), within 8 eps by
+    the closed forms (|u| >= 1, g loses at most 6 eps / u^2)."""
     from fractions import Fraction
 
-    from fmus.vessel_plant.waves import V_POLY, V_TERMS
+    from fmus.vessel_plant.waves import _sinc_g_series
 
-    hw = _waves()
-    L, B = 2.27, 0.4
-    wk = hw._hull_work(L, B)
-    pv, hb = wk[-1], wk[2][1]
-    sbr = v_max / hb[-1]
-    assert hb[-1] * sbr <= V_POLY
-    pw = [1.0]
-    for _ in range(V_TERMS - 1):
-        pw.append(pw[-1] * (sbr * sbr))
-    got = pv @ pw
-    for i in range(0, hw.n, 7):
-        v = Fraction(hb[i] * sbr)  # the double u_i the closed form would see, exactly
-        sin_v = sum(Fraction((-1) ** m) * v ** (2 * m + 1) / math.factorial(2 * m + 1) for m in range(30))
-        cos_v = sum(Fraction((-1) ** m) * v ** (2 * m) / math.factorial(2 * m) for m in range(30))
+    for x in (u, -u):
+        sinc_got, g_got = (float(r[0]) for r in _sinc_g_series(np.array([x])))
+        v = Fraction(x)
+        sin_v = sum(Fraction((-1) ** m) * v ** (2 * m + 1) / math.factorial(2 * m + 1) for m in range(150))
+        cos_v = sum(Fraction((-1) ** m) * v ** (2 * m) / math.factorial(2 * m) for m in range(150))
         sinc = sin_v / v if v else Fraction(1)
-        g3 = (sin_v - v * cos_v) / v**3 if v else Fraction(1, 3)
-        assert abs(got[0, i] - float(sinc)) <= 4 * EPS, (i, got[0, i], float(sinc))
-        assert abs(got[1, i] - float(g3)) <= 4 * EPS, (i, got[1, i], float(g3))
+        g = 3 * (sin_v - v * cos_v) / v**3 if v else Fraction(1)
+        tol = (4 if abs(x) < 1.0 else 8) * EPS
+        assert abs(sinc_got - float(sinc)) <= tol, (x, sinc_got, float(sinc))
+        assert abs(g_got - float(g)) <= tol, (x, g_got, float(g))
 
 
 def test_step_sums_are_the_sums_and_the_held_phasors_stay_exact():
@@ -160,17 +180,6 @@ def test_step_sums_are_the_sums_and_the_held_phasors_stay_exact():
     # a step that does not start at the held time starts from the exact phases
     rows, z, n_rot = hw.step_sums([1.0, 1.025, 1.05])
     assert n_rot == 1 and np.max(np.abs(z - hw.phasor(1.05))) <= bound
-
-
-def test_small_prefix_counts_the_products_below_the_threshold():
-    """_small_prefix(h, c) = #{i : h_i c < 1e-2} for ascending h (the mask of _sinc_g),
-    including the bisection's boundary (products that round across 1e-2)."""
-    from fmus.vessel_plant.waves import _small_prefix
-
-    rng = np.random.default_rng(4)
-    h = np.sort(rng.uniform(0.0, 20.0, 100))
-    for c in np.concatenate([[0.0, 1e-300, 1.0], rng.uniform(0.0, 0.05, 2000), 1e-2 / h]):
-        assert _small_prefix(h.tolist(), float(c)) == int(np.count_nonzero(np.abs(h * c) < 1e-2))
 
 
 def test_thruster_evaluate_settled_branch_is_the_general_formula():

@@ -188,17 +188,18 @@ class VesselPlant:
             rx, ry, rp = self.rao
             hw = self.harm
             cb, sb = self._cb, self._sb
-            rot = []  # (cos psi, sin psi, cos beta_r, sin beta_r) at each node, beta_r = beta - psi
-            for psi in psis:
-                c, s = math.cos(psi), math.sin(psi)
-                rot.append((c, s, cb * c + sb * s, sb * c - cb * s))
+            cos, sin = math.cos, math.sin
             if self._point_body:  # eq. (W3)
                 if S is None:
                     S = hw.sums(times).tolist()
-                disp, slope = S[1], S[2]
+                motion = zip(S[1], S[2])
             else:  # eqs. (W3a), (W3b): every component weighted at each node's beta_r
-                disp, slope = hw.hull_motion(times, [r[2] for r in rot], [r[3] for r in rot], *self.hull, sth)
-            for (c, s, cbr, sbr), d, sl in zip(rot, disp, slope):
+                hull_at = hw.hull_interpolant(*self.hull).at
+                motion = hw.node_sin_theta(times) if sth is None else sth
+            for psi, mo in zip(psis, motion):
+                c, s = cos(psi), sin(psi)
+                cbr, sbr = cb * c + sb * s, sb * c - cb * s  # cos, sin beta_r, beta_r = beta - psi
+                d, sl = mo if self._point_body else hull_at(cbr, sbr, mo)
                 xw, yw = rx * cbr * d, ry * sbr * d
                 out.append((c * xw - s * yw, s * xw + c * yw, rp * 2.0 * sbr * cbr * sl))
         elif self.wave_mode == 2:

@@ -86,7 +86,6 @@ not published.
 """
 from __future__ import annotations
 
-import bisect
 import math
 
 import numpy as np
@@ -99,10 +98,19 @@ G = 9.81  # m/s^2
 #: rotations of the held phasors exp(i theta_i) between two exact evaluations (HarmonicWaves.step_sums):
 #: each rotation adds at most omega_max 5e-13 s (the offset key's rounding) + a few eps rad of phase error
 PHASE_REANCHOR = 16
-#: the finite hull's v = (B/2) k sin beta_r (eq. (W3b)) by its Taylor polynomial of V_TERMS terms when
-#: every |v| <= V_POLY: the first term left out, V_POLY^16 / 17! = 4e-20, is below the rounding
-V_POLY = 0.5
-V_TERMS = 8
+#: the finite hull's factors (W3a)-(W3b) as functions of beta_r (HullInterpolant): Chebyshev interpolants of
+#: degree HULL_DEGREE on windows of half-width w = HULL_KAPPA_W / kappa_max rad, kappa_max = (k_max / 2)
+#: sqrt(L^2 + B^2); the truncation bound of this pair is about 1e-17 of the amplitude (HullInterpolant)
+HULL_DEGREE = 10
+HULL_KAPPA_W = 0.2
+HULL_MAX_HALF = 0.05  # rad, the widest window (short hulls, long waves)
+HULL_WINDOWS = 16  # interpolants kept (each at most 2 (HULL_DEGREE + 1) x n floats)
+#: Chebyshev terms whose whole contribution is at most this share of the amplitude are left out (2 eps; the top
+#: coefficients of the degree-10 interpolant are the rounding of the values at the points, ~1e-16)
+HULL_DROP = 2.0 * 2.0**-52
+#: the Taylor series of sinc u and g(u) below |u| = 1 with SERIES_TERMS terms: the first term left out,
+#: 1 / 21! = 2e-20, is below the rounding (the closed form g = 3 (sinc - cos) / u^2 loses 6 eps / u^2)
+SERIES_TERMS = 10
 
 
 def drift_transfer(k, draft: float) -> np.ndarray:
@@ -151,21 +159,25 @@ def _sinc_g(u) -> tuple[np.ndarray, np.ndarray]:
     return sinc, g
 
 
-def _small_prefix(h: list, c: float) -> int:
-    """How many of the ascending h_i >= 0 have h_i * c < 1e-2 (c >= 0): the components whose
-    argument u_i = h_i c takes the series of :func:`_sinc_g`. The product rounds monotonically
-    in h_i, so they are a prefix; each test is the same product as the array's."""
-    n = len(h)
-    if not h[0] * c < 1e-2:
-        return 0
-    if h[-1] * c < 1e-2:
-        return n
-    i = bisect.bisect_left(h, 1e-2 / c)
-    while i < n and h[i] * c < 1e-2:
-        i += 1
-    while i > 0 and not h[i - 1] * c < 1e-2:
-        i -= 1
-    return i
+def _sinc_g_series(u) -> tuple[np.ndarray, np.ndarray]:
+    """(sinc u, g u) as :func:`_sinc_g`, accurate to a few ulps everywhere: the Taylor series
+        sinc u = sum_m (-1)^m u^2m / (2m+1)!,   g(u) = 3 sum_m (-1)^m 2 (m+1) u^2m / (2m+3)!
+    to SERIES_TERMS terms (Horner in u^2) where |u| < 1, the closed forms elsewhere (where
+    3 (sinc - cos) / u^2 loses at most 6 eps / u^2 <= 6 eps). :func:`_sinc_g` switches at
+    |u| = 1e-2 and loses up to 6e4 eps in g just above it; HullInterpolant is built on this."""
+    u = np.asarray(u, dtype=float)
+    small = np.abs(u) < 1.0
+    us = np.where(small, 1.0, u)
+    inv = 1.0 / us
+    sinc = np.sin(us) * inv
+    g = 3.0 * (sinc - np.cos(us)) * inv * inv
+    u2 = u * u
+    ps = np.full(u.shape, (-1.0) ** (SERIES_TERMS - 1) / math.factorial(2 * SERIES_TERMS - 1))
+    pg = np.full(u.shape, (-1.0) ** (SERIES_TERMS - 1) * 6.0 * SERIES_TERMS / math.factorial(2 * SERIES_TERMS + 1))
+    for m in range(SERIES_TERMS - 2, -1, -1):
+        ps = ps * u2 + (-1.0) ** m / math.factorial(2 * m + 1)
+        pg = pg * u2 + (-1.0) ** m * 6.0 * (m + 1) / math.factorial(2 * m + 3)
+    return np.where(small, ps, sinc), np.where(small, pg, g)
 
 
 def check_hull(length: float, beam: float) -> None:
@@ -177,18 +189,19 @@ def check_hull(length: float, beam: float) -> None:
                              "(or both 0 for a point body); the yaw factor (W3b) divides by L^2 - B^2")
 
 
-def hull_factors(k, cos_br, sin_br, length: float, beam: float) -> tuple[np.ndarray, np.ndarray]:
+def hull_factors(k, cos_br, sin_br, length: float, beam: float, sinc_g=_sinc_g) -> tuple[np.ndarray, np.ndarray]:
     """Froude-Krylov waterplane-averaging factors (F, G) of eqs. (W3a), (W3b).
 
     k: wave numbers (rad/m), any shape; cos_br, sin_br: cos and sin of the relative
     direction beta_r, broadcastable against k; length, beam in m. A point body
-    (length = beam = 0) gives F = G = 1."""
+    (length = beam = 0) gives F = G = 1. sinc_g: the evaluation of (sinc, g), :func:`_sinc_g`
+    or the more accurate :func:`_sinc_g_series`."""
     k = np.asarray(k, dtype=float)
     if length == 0.0 and beam == 0.0:
         one = np.ones(np.broadcast(k, np.asarray(cos_br)).shape)
         return one, one
     u = 0.5 * length * k * cos_br
-    sg, gg = _sinc_g(np.stack(np.broadcast_arrays(u, 0.5 * beam * k * sin_br)))  # u and v in one pass
+    sg, gg = sinc_g(np.stack(np.broadcast_arrays(u, 0.5 * beam * k * sin_br)))  # u and v in one pass
     su, sv, gu, gv = sg[0], sg[1], gg[0], gg[1]
     F = su * sv
     G = (length**2 * gu * sv - beam**2 * su * gv) / (length**2 - beam**2)
@@ -227,7 +240,7 @@ class HarmonicWaves:
         self.m0 = float(np.sum(self.a**2) / 2.0)  # m^2, elevation variance of the sum
         self.a2_mean = float(np.sum(self.a**2))  # m^2, <A(t)^2>
         self._cache: dict = {}
-        self._hull: dict = {}  # (L, B) -> the beta_r-independent part of (W3a), (W3b), see _hull_node
+        self._hull: dict = {}  # (L, B) -> HullInterpolant of (W3a), (W3b)
         self._ph: dict = {}  # t0 -> phases, see _phase
         self._sum_mats: dict = {}  # offset pattern -> (sum matrix, end rotation), see step_sums
         self.z_time = None  # s, time of the held phasors z (None: none held)
@@ -324,131 +337,34 @@ class HarmonicWaves:
     def hull_motion(self, times, cos_br, sin_br, length: float, beam: float, sth=None) -> tuple[list, list]:
         """Finite-hull displacement sum_i a_i F_i sin(theta_i) (m) and slope
         sum_i a_i k_i G_i sin(theta_i) (rad) at each time, eqs. (W3a), (W3b), for the relative
-        wave direction (cos_br[j], sin_br[j]) at times[j] (L > B >= 0, not a point body).
+        wave direction (cos_br[j], sin_br[j]) at times[j] (L > B >= 0, not a point body; the pair is
+        taken as the angle beta_r = atan2(sin_br, cos_br)).
 
-        The same arithmetic as :func:`hull_factors` followed by the weighted sums, in fewer
-        numpy calls (the plant's hot path: one node per step, where the per-call cost of
-        numpy, not the 100 components, dominates), node by node (:meth:`_hull_node`).
-        sth: sin theta_i at each time if the caller has them (the plant: its phasors at the
-        step's end), else by the angle addition of :meth:`sin_theta`."""
-        q = len(times)
-        wk = self._hull.get((length, beam))
-        if wk is None:
-            wk = self._hull[(length, beam)] = self._hull_work(length, beam)
-        # sin theta at a single time is the phase's own sine (the angle addition with offset 0
-        # multiplies it by cos 0 = 1 and adds sin 0 cos theta = 0)
-        if sth is None:
-            sth = [self._phase(float(times[0]))[1]] if q == 1 else self.sin_theta(times)
+        The weighted factors a_i F_i and a_i k_i G_i depend on beta_r only: they come from
+        :class:`HullInterpolant` (one product with the interpolant's coefficients per node instead
+        of sinc and g of 2 n arguments). sth: sin theta_i at each time if the caller has them (the
+        plant: its phasors at the step's end), else by the angle addition of :meth:`sin_theta`."""
+        at = self.hull_interpolant(length, beam).at
+        sth = self.node_sin_theta(times) if sth is None else sth
         disp, slope = [], []
-        for j in range(q):
-            d, s = self._hull_node(wk, float(cos_br[j]), float(sin_br[j]), sth[j])
+        for j in range(len(times)):
+            d, s = at(float(cos_br[j]), float(sin_br[j]), sth[j])
             disp.append(d)
             slope.append(s)
         return disp, slope
 
-    @staticmethod
-    def _hull_node(wk, cbr: float, sbr: float, sth: np.ndarray) -> tuple[float, float]:
-        """(sum_i a_i F_i sin theta_i, sum_i a_i k_i G_i sin theta_i) at one node, eqs. (W3a),
-        (W3b), with cos, sin beta_r = cbr, sbr and sth = sin theta_i at the node.
+    def hull_interpolant(self, length: float, beam: float) -> "HullInterpolant":
+        """The :class:`HullInterpolant` of this sea for an L x B waterplane (m), made once."""
+        hi = self._hull.get((length, beam))
+        if hi is None:
+            hi = self._hull[(length, beam)] = HullInterpolant(self.k, self.a, self.ak, length, beam)
+        return hi
 
-        What does not depend on beta_r is in wk (:meth:`_hull_work`): the halves (L/2) k and
-        (B/2) k and the weights. u and v are one (2, n) array, so one sin, cos and reciprocal
-        serve both. The series of :func:`_sinc_g` (|u| < 1e-2) is decided from constants: k is
-        ascending (the frequencies are), so the series arguments of a row are a prefix
-        (:func:`_small_prefix`), and only that prefix is evaluated by the series, sinc and g
-        together (Horner). The results go into the rows R = [g(v)/3, sinc u, sinc v, g(u)/3]
-        (the 3 of g and 1/(L^2 - B^2) are in the weights), so that the products of neighbours are
-            R[0:3] R[1:4] = [sinc u g(v), sinc u sinc v, sinc v g(u)] / (3, 1, 3)
-        and both sums are one product with sth of these rows times the constant weights
-        [-3 B^2 a k / (L^2 - B^2), a, 3 L^2 a k / (L^2 - B^2)]:
-            sum a F sin theta = sum a sinc u sinc v sin theta                        (W3a)
-            sum a k G sin theta = sum a k [L^2 g(u) sinc v - B^2 sinc u g(v)] / (L^2 - B^2) sin theta  (W3b)
-        The same factors as :func:`hull_factors` to a few ulps (the folded constants, Horner),
-        summed in BLAS order (tests/test_perf_fastpaths.py)."""
-        hk, cs, halves, wc, c_series, pv = wk
-        n = hk.shape[1]
-        R = np.empty((4, n))
-        if halves is not None and halves[1][-1] * abs(sbr) <= V_POLY:
-            # every |v| <= V_POLY (head and following seas): the v row by its Taylor polynomial in
-            # sin^2 beta_r, one product with the constant (2, n, V_TERMS) coefficients; u closed form
-            ssq = sbr * sbr
-            pw = [1.0]
-            for _ in range(V_TERMS - 1):
-                pw.append(pw[-1] * ssq)
-            R[2::-2] = pv @ pw  # sinc v, g(v)/3 (rows 2, 0)
-            u = hk[0] * cbr  # (L/2) k cos beta_r
-            ns = _small_prefix(halves[0], abs(cbr))
-            if ns:
-                seg = u[:ns]
-                u2 = seg * seg
-                if halves[0][0] * abs(cbr) < 1e-150:  # as _sinc_g: no closed form at u ~ 0
-                    seg[...] = 1.0
-            inv = 1.0 / u
-            sinc = np.multiply(np.sin(u), inv, out=R[1])
-            g = np.subtract(sinc, np.cos(u), out=R[3])
-            g *= inv
-            g *= inv  # g(u)/3 = (sinc - cos) / u^2
-            if ns:
-                c0, c1, c2 = c_series
-                p = u2 * c2
-                p += c1
-                p *= u2
-                p += c0
-                R[1::2, :ns] = p  # sinc u, g(u)/3
-        else:
-            cs[0, 0] = cbr
-            cs[1, 0] = sbr
-            uv = hk * cs  # u = (L/2) k cos beta_r (row 0), v = (B/2) k sin beta_r (row 1)
-            if halves is None:  # not ascending (never, with the stratified frequencies): the masks of _sinc_g
-                sinc, g = _sinc_g(uv)
-                R[1:3] = sinc
-                R[3::-3] = g / 3.0
-            else:
-                series = []
-                for r, c in ((0, abs(cbr)), (1, abs(sbr))):
-                    ns = _small_prefix(halves[r], c)
-                    if ns:
-                        seg = uv[r, :ns]
-                        series.append((r, ns, seg * seg))  # u^2 of the series
-                        if halves[r][0] * c < 1e-150:  # as _sinc_g: no closed form at u ~ 0 (1/u, 1/u^2 overflow)
-                            seg[...] = 1.0
-                inv = 1.0 / uv
-                sinc = np.multiply(np.sin(uv), inv, out=R[1:3])  # sinc u, sinc v
-                g = sinc - np.cos(uv)
-                g *= inv
-                g *= inv  # g(u)/3, g(v)/3 = (sinc - cos) / u^2
-                c0, c1, c2 = c_series
-                for r, ns, u2 in series:  # 1 - u^2/6 + u^4/120 and (1 - u^2/10 + u^4/280)/3 (sinc, g/3)
-                    p = u2 * c2
-                    p += c1
-                    p *= u2
-                    p += c0
-                    sinc[r, :ns] = p[0]
-                    g[r, :ns] = p[1]
-                R[3::-3] = g  # rows 3, 0
-        C = R[0:3] * R[1:4]  # neighbours: sinc u g(v)/3, sinc u sinc v, sinc v g(u)/3
-        C *= wc
-        s2, d, s1 = (C @ sth).tolist()
-        return d, s1 + s2
-
-    def _hull_work(self, length: float, beam: float):
-        """The beta_r-independent part of :meth:`_hull_node` (rad; weights m, rad; series coefficients)."""
-        halves = (0.5 * length * self.k, 0.5 * beam * self.k)  # rad, u and v at cos, sin beta_r = 1
-        lists = tuple(h.tolist() for h in halves)
-        if any(x[i] > x[i + 1] for x in lists for i in range(self.n - 1)):
-            lists = None
-        den = length**2 - beam**2
-        wc = np.stack((-3.0 * beam**2 / den * self.ak, self.a, 3.0 * length**2 / den * self.ak))
-        c_series = (np.array([[1.0], [1.0 / 3.0]]), np.array([[-1.0 / 6.0], [-1.0 / 30.0]]),
-                    np.array([[1.0 / 120.0], [1.0 / 840.0]]))
-        # Taylor coefficients in sin^2 beta_r of sinc v and g(v)/3, v = (B/2) k sin beta_r:
-        #   sinc v = sum_m (-1)^m v^2m / (2m+1)!,  g(v)/3 = sum_m (-1)^m 2 (m+1) v^2m / (2m+3)!
-        hb2 = halves[1] ** 2
-        pv = np.empty((2, self.n, V_TERMS))
-        for m in range(V_TERMS):
-            pv[0, :, m] = (-1) ** m / math.factorial(2 * m + 1) * hb2**m
-            pv[1, :, m] = (-1) ** m * 2.0 * (m + 1) / math.factorial(2 * m + 3) * hb2**m
-        return np.stack(halves), np.empty((2, 1)), lists, wc, c_series, pv
+    def node_sin_theta(self, times):
+        """sin theta_i of every component at each time (rows): :meth:`sin_theta`, or at a single
+        time the phase's own sine (the angle addition with offset 0 multiplies it by cos 0 = 1
+        and adds sin 0 cos theta = 0, the same doubles)."""
+        return [self._phase(float(times[0]))[1]] if len(times) == 1 else self.sin_theta(times)
 
     def sin_theta(self, times) -> np.ndarray:
         """sin(theta_i) of every component at each time: shape (len(times), n), by the same
@@ -470,6 +386,95 @@ class HarmonicWaves:
                 self._ph.pop(next(iter(self._ph)))
             self._ph[t0] = hit
         return hit
+
+
+class HullInterpolant:
+    """The finite hull's weighted sums (W3a)-(W3b) at any relative wave direction beta_r:
+        sum_i a_i F_i(beta_r) sin theta_i,   sum_i a_i k_i G_i(beta_r) sin theta_i.
+    The weights c_i(beta_r) = a_i F_i, a_i k_i G_i depend on beta_r only, so each is replaced by
+    its Chebyshev interpolant of degree p = HULL_DEGREE on a window of half-width w around a
+    fixed centre m 2w (m = round(beta_r / 2w)), built once per window from the factors of
+    :func:`hull_factors` (:func:`_sinc_g_series`) at the p + 1 Chebyshev points; with
+    x = (beta_r - m 2w) / w in [-1, 1]
+        sum_i c_i(beta_r) sin theta_i = sum_m T_m(x) (K_m . sin theta),   K_m = Chebyshev coefficients
+    one (2 (p + 1) x n) matrix-vector product per node. The result is a function of beta_r
+    alone (the window is fixed by beta_r, whatever came before).
+
+    Error (Trefethen 2013, Approximation Theory and Approximation Practice, Thm 8.2): c_i is
+    analytic; in the strip |Im beta| <= Y, |F_i|, |G_i| (L^2 - B^2) / (L^2 + B^2) <= exp(kappa_i sinh Y),
+    kappa_i = (k_i / 2) sqrt(L^2 + B^2) (F and g are averages of exp(i k (x cos beta + y sin beta))
+    over the waterplane), so on the Bernstein ellipse of rho, Y = w (rho - 1/rho) / 2, and
+        |c_i - p_i| <= 4 W_i exp(kappa_i sinh Y) rho^-p / (rho - 1),
+    W_i = a_i or a_i k_i (L^2 + B^2) / (L^2 - B^2). With kappa_max w = HULL_KAPPA_W = 0.2 and
+    p = 10 this is about 1e-17 W_i (1.2e-17 at most for Cases 1-3; :meth:`truncation_bound`). Rounding: the
+    factors at the points to a few ulps, the coefficients and the Chebyshev sum within
+    (p + 1) (Lebesgue constant 2.5) eps of W_i, the product in BLAS order n eps."""
+
+    def __init__(self, k, a, ak, length: float, beam: float):
+        self.k, self.length, self.beam = np.asarray(k, float), float(length), float(beam)
+        self.wd, self.ws = np.asarray(a, float), np.asarray(ak, float)  # m, rad: the weights of F and G
+        self.kappa = 0.5 * math.hypot(length, beam) * float(np.max(self.k))  # rad/rad
+        self.half = min(HULL_KAPPA_W / self.kappa, HULL_MAX_HALF) if self.kappa > 0 else HULL_MAX_HALF  # rad, w
+        self.spacing = 2.0 * self.half  # rad, between window centres
+        self.inv_spacing, self.inv_half = 1.0 / self.spacing, 1.0 / self.half
+        self.n1 = HULL_DEGREE + 1
+        th = (np.arange(self.n1) + 0.5) * (math.pi / self.n1)
+        self.x_nodes = np.cos(th)  # Chebyshev points of the first kind on [-1, 1]
+        cheb = np.cos(np.outer(np.arange(self.n1), th)) * (2.0 / self.n1)  # (2 / (p+1)) T_m(x_j)
+        cheb[0] *= 0.5
+        self.cheb = cheb
+        self.amp_d = float(np.sum(self.wd))  # m, sum_i W_i of F
+        self.amp_s = float(np.sum(self.ws)) * (length**2 + beam**2) / (length**2 - beam**2)  # rad, of G
+        self._windows: dict = {}  # m -> (K, degree), see coefficients
+
+    def truncation_bound(self, p: int = HULL_DEGREE) -> float:
+        """max over the ellipses rho in (1, 1e4] of 4 exp(kappa_max sinh Y) rho^-p / (rho - 1):
+        the interpolant's error relative to W_i (see the class)."""
+        best = math.inf
+        for rho in np.geomspace(1.0 + 1e-3, 1e4, 4000):
+            e = self.kappa * math.sinh(self.half * (rho - 1.0 / rho) / 2.0) - p * math.log(rho)
+            if e < 700.0:
+                best = min(best, 4.0 * math.exp(e) / (rho - 1.0))
+        return best
+
+    def coefficients(self, m: int) -> tuple[np.ndarray, int]:
+        """(K, q) of the window centred at beta_r = m 2w: rows 0..q of K the Chebyshev
+        coefficients of a_i F_i, rows q+1..2q+1 those of a_i k_i G_i, up to the degree q <= p
+        beyond which the coefficients' whole contribution sum_(m > q) sum_i |K_mi| (|T_m| <= 1,
+        |sin theta| <= 1) is below HULL_DROP of the amplitude sum_i W_i (head and following
+        seas, where beta_r is near a stationary point of k L cos beta_r, need fewer terms)."""
+        hit = self._windows.get(m)
+        if hit is None:
+            beta = m * self.spacing + self.half * self.x_nodes
+            F, G = hull_factors(self.k, np.cos(beta)[:, None], np.sin(beta)[:, None], self.length, self.beam,
+                                _sinc_g_series)
+            Kd, Ks = self.cheb @ (F * self.wd), self.cheb @ (G * self.ws)
+            tail = np.maximum(np.cumsum(np.sum(np.abs(Kd), 1)[::-1])[::-1] / self.amp_d,
+                              np.cumsum(np.sum(np.abs(Ks), 1)[::-1])[::-1] / self.amp_s)  # tail[j]: rows >= j
+            q = self.n1 - 1
+            while q > 1 and tail[q] <= HULL_DROP:
+                q -= 1
+            hit = (np.vstack((Kd[:q + 1], Ks[:q + 1])), q)
+            if len(self._windows) >= HULL_WINDOWS:
+                self._windows.pop(next(iter(self._windows)))
+            self._windows[m] = hit
+        return hit
+
+    def at(self, cbr: float, sbr: float, sth) -> tuple[float, float]:
+        """(sum_i a_i F_i sin theta_i, sum_i a_i k_i G_i sin theta_i) at cos, sin beta_r = cbr, sbr."""
+        br = math.atan2(sbr, cbr)  # rad
+        m = round(br * self.inv_spacing)
+        hit = self._windows.get(m)
+        K, q = hit if hit is not None else self.coefficients(m)
+        x = (br - m * self.spacing) * self.inv_half
+        r = K.dot(sth).tolist()
+        # Clenshaw: b_j = c_j + 2 x b_(j+1) - b_(j+2), sum_j c_j T_j(x) = c_0 + x b_1 - b_2
+        x2 = x + x
+        bd = bd2 = bs = bs2 = 0.0
+        for j in range(q, 0, -1):
+            bd, bd2 = r[j] + x2 * bd - bd2, bd
+            bs, bs2 = r[q + 1 + j] + x2 * bs - bs2, bs
+        return r[0] + x * bd - bd2, r[q + 1] + x * bs - bs2
 
 
 class LinearWaveModel:
