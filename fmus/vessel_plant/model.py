@@ -310,10 +310,15 @@ class VesselPlant:
         (eta_WF at the last node, (pos value, count, next k), (head value, count, next k)).
         z_end: the phasors exp(i theta_i) at the last node (HarmonicWaves.step_sums)."""
         m = len(nodes)
-        sample_idx = [q for q in range(m) if nodes[q][2] or nodes[q][3]]
-        need = sample_idx if sample_idx and sample_idx[-1] == m - 1 else sample_idx + [m - 1]  # each node once
-        wfs = self._wf_at([nodes[q][0] for q in need], [node_states[q][2] for q in need],
-                          self.lin.x if self.lin else None, lin_knots, j0,
+        if m == 1:  # one node (h = dt): the same lists as below, without building them by comprehension
+            nd = nodes[0]
+            sample_idx = [0] if nd[2] or nd[3] else []
+            need, n_times, n_psis = [0], [nd[0]], [node_states[0][2]]
+        else:
+            sample_idx = [q for q in range(m) if nodes[q][2] or nodes[q][3]]
+            need = sample_idx if sample_idx and sample_idx[-1] == m - 1 else sample_idx + [m - 1]  # each node once
+            n_times, n_psis = [nodes[q][0] for q in need], [node_states[q][2] for q in need]
+        wfs = self._wf_at(n_times, n_psis, self.lin.x if self.lin else None, lin_knots, j0,
                           [[row[2 * q + 2] for q in need] for row in sums]
                           if sums is not None and self._point_body else None,  # the hull needs each component
                           [z_end.imag] if z_end is not None and need == [m - 1] else None)
@@ -522,7 +527,7 @@ class VesselPlant:
         self.t = nodes[-1][0]
         self.j = j
         self.thr.f = f_end
-        self.thr.alpha = [wrap_angle(v) for v in a_end]
+        self.thr.alpha = list(map(wrap_angle, a_end))
         if self.bias_on:
             idx = min(max(j - j0, 0), len(bk) - 1)
             self.b_knot = bk[idx]
