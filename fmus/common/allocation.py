@@ -58,11 +58,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import mul, sub
 
 import numpy as np
 from scipy.optimize import minimize
 
-from .geometry import thruster_rows, wrap_angle
+from .geometry import TWO_PI, wrap_angle
 from .errors import ParameterError
 
 TINY = 1e-9  # relative: forces below TINY*f_max count as zero
@@ -123,7 +124,17 @@ class ThrustAllocator:
         self._cache: dict[tuple, tuple] = {}
         self._feas_l = [cfg.feas_tol * max(v, 1.0) for v in self._scale_l]  # |unmet_i| below this: tau_c met
         self._tiny_l = [TINY * f for f in self._fmax_l]
+        self._cos_a0_l = [math.cos(a) for a in self._a0_l]  # a fixed thruster's row of T(alpha0), (6)
+        self._sin_a0_l = [math.sin(a) for a in self._a0_l]
+        self._lim_sq = (1.0 + 1e-12) ** 2  # _limits_ok's bound on |F_i / f_max|^2 at its default tolerance
+        self._T = np.zeros((3, self.n))  # T(alpha) of the last allocate_floats (a work array), (6)
+        self._T_flat = self._T.reshape(-1)  # its rows, one after the other (a view)
         self._by_failed: dict[tuple, tuple] = {}  # failed pattern -> _structure(working)
+
+    def __setstate__(self, state):  # copies and pickles do not keep an array's views: make it again
+        self.__dict__.update(state)
+        if "_T" in state:
+            self._T_flat = self._T.reshape(-1)
 
     # -- extended thrust model ------------------------------------------
     def _structure(self, working: tuple):
@@ -160,7 +171,7 @@ class ThrustAllocator:
     def _limits_ok(self, y: list, pairs: list, singles: list, tol: float = 1e-12) -> bool:
         """y is z/f_max (dimensionless), plain floats; pairs: index j of each azimuth's
         (F_x, F_y) pair in y, singles: index of each fixed thruster's variable."""
-        lim = (1.0 + tol) ** 2
+        lim = self._lim_sq if tol == 1e-12 else (1.0 + tol) ** 2
         for j in pairs:
             if y[j] * y[j] + y[j + 1] * y[j + 1] > lim:
                 return False
@@ -235,38 +246,82 @@ class ThrustAllocator:
         key = tuple(failed)
         hit = self._by_failed.get(key)
         if hit is None:
-            hit = self._by_failed[key] = self._structure(tuple(not f for f in failed))
-        B, cap, owner, Bs, P, cap_l, owner_l, pairs, singles = hit
+            hit = self._by_failed[key] = self._pattern(failed)
+        B, cap, owner, Bs, P, cap_l, owner_l, pairs, singles, plan, big = hit
         t0, t1, t2 = tl
-        s0, s1, s2 = self._scale_l
         stage = 0
         if owner_l:
             y = P.dot(tl)
             yl = y.tolist()
-            r0, r1, r2 = Bs.dot(y).tolist()
-            # residual within 1e-12 (1 + max_i |tau_i / scale_i|) in every component, and no limit
-            # exceeded (conditional expressions: builtin max() costs more than the arithmetic)
-            a0, a1, a2 = abs(t0 / s0), abs(t1 / s1), abs(t2 / s2)
-            tol_r = 1e-12 * (1.0 + (a0 if a0 >= a1 and a0 >= a2 else (a1 if a1 >= a2 else a2)))
-            if (abs((r0 - t0) / s0) <= tol_r and abs((r1 - t1) / s1) <= tol_r and abs((r2 - t2) / s2) <= tol_r
-                    and self._limits_ok(yl, pairs, singles)):
+            if -big < t0 < big and -big < t1 < big and -big < t2 < big:
+                met = True  # B z = tau within the tolerance below for every such tau (_residual_bound)
+            else:
+                s0, s1, s2 = self._scale_l
+                r0, r1, r2 = Bs.dot(y).tolist()
+                # residual within 1e-12 (1 + max_i |tau_i / scale_i|) in every component
+                # (conditional expressions: builtin max() costs more than the arithmetic)
+                a0, a1, a2 = abs(t0 / s0), abs(t1 / s1), abs(t2 / s2)
+                tol_r = 1e-12 * (1.0 + (a0 if a0 >= a1 and a0 >= a2 else (a1 if a1 >= a2 else a2)))
+                met = abs((r0 - t0) / s0) <= tol_r and abs((r1 - t1) / s1) <= tol_r and abs((r2 - t2) / s2) <= tol_r
+            if met and self._limits_ok(yl, pairs, singles):  # and no limit exceeded
                 stage = 1
-                z = [c * v for c, v in zip(cap_l, yl)]
+                z = list(map(mul, cap_l, yl))
             else:
                 tau = np.array(tl)
                 y, stage = self._constrained(tau, tau / self.scale, y, Bs, owner)
                 z = (cap * y).tolist()
         else:
             z = []
-        thrust, alpha = self._to_commands(z, owner_l, alpha_prev)
-        # tau_ach = T(alpha) thrust, (6); T made from one flat list (cheaper than from nested lists)
-        c, s, m = thruster_rows(alpha, self._x_l, self._y_l)
-        T = np.array(c + s + m)
-        a0, a1, a2 = tau_ach = T.reshape(3, self.n).dot(thrust).tolist()
+        thrust, alpha, c, s = self._to_commands(z, plan, alpha_prev)
+        # tau_ach = T(alpha) thrust, (6); T's rows (cos a_i), (sin a_i), (x_i sin a_i - y_i cos a_i) as
+        # geometry.thruster_rows makes them, from one flat list (cheaper than from nested lists)
+        self._T_flat[:] = [*c, *s, *map(sub, map(mul, self._x_l, s), map(mul, self._y_l, c))]
+        a0, a1, a2 = tau_ach = self._T.dot(thrust).tolist()
         unmet = [t0 - a0, t1 - a1, t2 - a2]
         f0, f1, f2 = self._feas_l
         feasible = abs(unmet[0]) <= f0 and abs(unmet[1]) <= f1 and abs(unmet[2]) <= f2
         return thrust, alpha, tau_ach, unmet, feasible, stage
+
+    def _pattern(self, failed: list) -> tuple:
+        """What :meth:`allocate_floats` needs per failure pattern: :meth:`_structure` of the
+        working thrusters, and the plan of :meth:`_to_commands`: (i, j) per azimuth thruster
+        and per fixed one, j the index of thruster i's (first) variable in z, -1 if it failed."""
+        hit = self._structure(tuple(not f for f in failed))
+        owner_l = hit[6]
+        first = {}
+        for j, i in enumerate(owner_l):
+            first.setdefault(i, j)
+        az = [(i, first.get(i, -1)) for i in range(self.n) if self._az_l[i]]
+        fixed = [(i, first.get(i, -1)) for i in range(self.n) if not self._az_l[i]]
+        return hit + ((az, fixed), self._residual_bound(hit[3], hit[4]))
+
+    def _residual_bound(self, Bs: np.ndarray, P: np.ndarray) -> float:
+        """A bound b > 0 such that stage 1's residual test (in :meth:`allocate_floats`) passes
+        for every tau with all |tau_i| < b, or 0.0 if there is none to give (Bs without full
+        row rank, e.g. a single working azimuth, or too close to it); the test is skipped then.
+
+        Rounding-error analysis (Higham 2002, Accuracy and Stability of Numerical
+        Algorithms, Section 3.5: |fl(A x) - A x| <= gamma_n |A| |x| for any summation order,
+        fused multiply-add included, gamma_n = n u / (1 - n u), u = 2^-53, no underflow):
+        with y = fl(P tau), r = fl(Bs y),
+            |r - tau| <= (|Bs P - I| + (gamma_m + gamma_3 (1 + gamma_m)) |Bs| |P|) |tau| <= C |tau|,
+        C = |fl(Bs P) - I| + 4 gamma_{m+3} |Bs| |P| (covers fl(Bs P) itself). So
+        |r_i - tau_i| / s_i <= k_i max_j |tau_j / s_j|, k_i = sum_j C_ij s_j / s_i, and
+        k_i <= 0.25e-12 makes the test's bound 1e-12 (1 + max_j |tau_j / s_j|) hold with a
+        factor 4 to spare for the test's own roundings. b keeps y and r far from overflow
+        (|tau| < 1e300 / the largest row sum of |P| and of |Bs| |P|); a scale below 1e-280
+        N (a tolerance within reach of underflow) gives 0.0."""
+        m = Bs.shape[1]
+        if m < 3 or float(self.scale.min()) < 1e-280:
+            return 0.0
+        g = (m + 3) * 2.0 ** -53 / (1.0 - (m + 3) * 2.0 ** -53)
+        A = np.abs(Bs) @ np.abs(P)
+        C = np.abs(Bs @ P - np.eye(3)) + 4.0 * g * A
+        k = (C @ self.scale) / self.scale
+        if not (np.all(np.isfinite(k)) and float(k.max()) <= 0.25e-12):
+            return 0.0
+        growth = max(1.0, float(np.abs(P).sum(axis=1).max()), float(A.sum(axis=1).max()))
+        return 1e300 / growth
 
     def _rpi(self, tau, Bs, owner):
         """Redistributed weighted pseudo-inverse (Johansen & Fossen 2013 §3.2):
@@ -327,11 +382,77 @@ class ThrustAllocator:
         y3 = self._project(r3.x, owner) if np.all(np.isfinite(r3.x)) else y2
         return (y3 if cost(y3) < cost(y2) else y2), 4
 
-    def _to_commands(self, z: list, owner: list, alpha_prev: list) -> tuple[list, list]:
-        """Thrust and angle commands (lists) from the extended-thrust variables z (N); plain
-        floats, the same operations as on arrays (min(max(x, lo), hi) written out as
-        conditional expressions, the same value). A failed thruster has no variable in
-        z: 0 thrust at its last angle."""
+    def _to_commands(self, z: list, plan: tuple, alpha_prev: list) -> tuple[list, list, list, list]:
+        """Thrust and angle commands (lists) from the extended-thrust variables z (N), and the
+        cosine and sine of each angle command (for T(alpha), (6)); plan: see :meth:`_pattern`.
+        Plain floats, the operations of :meth:`_to_commands_reference` (its wrap_angle written
+        out, abs(d) > b as d > b or d < -b, min(max(x, lo), hi) as conditional expressions:
+        the same values), each cosine and sine computed once. A failed thruster has no
+        variable in z: 0 thrust at its last angle."""
+        n = self.n
+        thrust = [0.0] * n
+        alpha = list(alpha_prev[:n])
+        co, si = self._cos_a0_l[:], self._sin_a0_l[:]  # the fixed thrusters' entries stay
+        fmax, tiny = self._fmax_l, self._tiny_l
+        rev = self.cfg.reversible
+        slew = self.cfg.slew_step
+        pi, two_pi, half_pi = math.pi, TWO_PI, 0.5 * math.pi
+        cos, sin, fmod = math.cos, math.sin, math.fmod
+        az_plan, fixed_plan = plan
+        for i, j in az_plan:
+            ap = alpha_prev[i]
+            if j >= 0:
+                fx, fy = z[j], z[j + 1]
+                mag = math.hypot(fx, fy)
+                fm = fmax[i]
+                if fm < mag:
+                    mag = fm
+                if mag > tiny[i]:  # else: no thrust, the previous angle kept
+                    a = math.atan2(fy, fx)
+                    w = fmod(a - ap + pi, two_pi)  # d = wrap_angle(a - ap)
+                    if w <= 0.0:
+                        w += two_pi
+                    d = w - pi
+                    if rev and (d > half_pi or d < -half_pi):
+                        w = fmod(a + pi + pi, two_pi)  # a = wrap_angle(a + pi)
+                        if w <= 0.0:
+                            w += two_pi
+                        a = w - pi
+                        mag = -mag
+                        w = fmod(a - ap + pi, two_pi)  # d = wrap_angle(a - ap)
+                        if w <= 0.0:
+                            w += two_pi
+                        d = w - pi
+                    if d > slew or d < -slew:
+                        # slew-limited: turn as far as the thruster can in one
+                        # sample and give the force component along that direction
+                        w = fmod(ap + math.copysign(slew, d) + pi, two_pi)  # wrap_angle(ap + copysign(slew, d))
+                        if w <= 0.0:
+                            w += two_pi
+                        a = w - pi
+                        ca, sa = cos(a), sin(a)
+                        f = fx * ca + fy * sa
+                        lo = -fm if rev else 0.0
+                        thrust[i] = lo if lo > f else (fm if fm < f else f)
+                    else:
+                        ca, sa = cos(a), sin(a)
+                        thrust[i] = mag
+                    alpha[i] = a
+                    co[i], si[i] = ca, sa
+                    continue
+            co[i], si[i] = cos(ap), sin(ap)
+        for i, j in fixed_plan:
+            alpha[i] = self._a0_l[i]
+            if j >= 0:
+                fm = fmax[i]
+                lo = -fm if rev else 0.0
+                f = z[j]
+                thrust[i] = lo if lo > f else (fm if fm < f else f)
+        return thrust, alpha, co, si
+
+    def _to_commands_reference(self, z: list, owner: list, alpha_prev: list) -> tuple[list, list]:
+        """The readable form of :meth:`_to_commands` (tests/test_perf_fastpaths.py checks one
+        against the other), owner: the thruster of each variable of z."""
         thrust = [0.0] * self.n
         alpha = list(alpha_prev[:self.n])
         az, a0, fmax, tiny = self._az_l, self._a0_l, self._fmax_l, self._tiny_l
@@ -346,9 +467,7 @@ class ThrustAllocator:
             i = owner[j]
             if az[i]:
                 fx, fy = z[j], z[j + 1]
-                mag = math.hypot(fx, fy)
-                if fmax[i] < mag:
-                    mag = fmax[i]
+                mag = min(math.hypot(fx, fy), fmax[i])
                 if mag > tiny[i]:  # else: no thrust, the previous angle kept
                     a = math.atan2(fy, fx)
                     d = wrap_angle(a - ap[i])
@@ -359,14 +478,11 @@ class ThrustAllocator:
                     alpha[i] = a
                     thrust[i] = mag
                     if abs(d) > slew:
-                        # slew-limited: turn as far as the thruster can in one
-                        # sample and give the force component along that direction
                         alpha[i] = wrap_angle(ap[i] + math.copysign(slew, d))
                         f = fx * math.cos(alpha[i]) + fy * math.sin(alpha[i])
                         thrust[i] = min(max(f, -fmax[i] if rev else 0.0), fmax[i])
                 j += 2
             else:
-                lo = -fmax[i] if rev else 0.0
-                thrust[i] = min(max(z[j], lo), fmax[i])
+                thrust[i] = min(max(z[j], -fmax[i] if rev else 0.0), fmax[i])
                 j += 1
         return thrust, alpha
