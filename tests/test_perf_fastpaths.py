@@ -697,3 +697,106 @@ def test_wave_identifier_due_and_window_trim_equal_the_plain_formulation():
         if got:  # as step() does after an identification
             w.last_id, w.heading_pending = t, False
     assert verdicts == {(False, False), (True, False), (True, True)}
+
+
+# ---------------------------------------------------------------------------
+# controller, fourth pass: commands, stage 1's residual test, the FMU's packing
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("reversible", [True, False])
+@pytest.mark.parametrize("slew", [0.1, math.inf])
+def test_commands_on_floats_are_the_reference_commands(reversible, slew):
+    """ThrustAllocator._to_commands (wrap_angle written out, cosine and sine computed once)
+    gives bit for bit the thrust and angles of _to_commands_reference, and the cosine and
+    sine of its angles: over failure patterns, an irreversible or fixed thruster, forces
+    below the zero threshold, flips through 180 deg and slew-limited turns."""
+    from fmus.common.allocation import AllocatorConfig, ThrustAllocator
+    from fmus.common.vessel import Thruster, VesselParams
+
+    flips = slewed = 0
+    for th in (None, [Thruster(-0.789, 0.11, 21.9, True, 0.0), Thruster(-0.789, -0.11, 21.9, True, 0.0),
+                      Thruster(0.636, 0.0, 10.0, False, math.pi / 2)]):
+        vp = VesselParams() if th is None else VesselParams(thrusters=th)
+        a = ThrustAllocator(AllocatorConfig(vp.x, vp.y, vp.f_max, vp.azimuth, vp.alpha0, reversible=reversible,
+                                            slew_step=slew))
+        rng = np.random.default_rng(21)
+        prev = vp.alpha0.tolist()
+        for k in range(400):
+            failed = (rng.random(3) < 0.25).tolist()
+            hit = a._pattern(failed)
+            owner, plan = hit[6], hit[9]
+            z = (rng.normal(scale=15.0, size=len(owner)) * (1e-12 if k % 9 == 0 else 1.0)).tolist()
+            thrust, alpha, co, si = a._to_commands(z, plan, prev)
+            want_t, want_a = a._to_commands_reference(z, owner, prev)
+            assert repr(thrust) == repr(want_t) and repr(alpha) == repr(want_a), k
+            assert repr(co) == repr([math.cos(x) for x in alpha]) and repr(si) == repr([math.sin(x) for x in alpha])
+            flips += sum(t < 0.0 for t in thrust)
+            slewed += sum(abs(x - p) > 0.099 for x, p in zip(alpha, prev))
+            prev = alpha
+    assert slewed > 50 and (flips > 20 or not reversible)
+
+
+def test_residual_bound_skips_only_a_test_that_passes():
+    """Where ThrustAllocator._residual_bound gives b > 0 (three or two working azimuths),
+    stage 1's residual test passes for every tau with |tau_i| < b, from 1e-300 N to near b,
+    and where the working thrusters cannot meet every tau (one azimuth) it gives 0.0;
+    allocate_floats with the bound gives what it gives with the test always made."""
+    import itertools
+
+    from fmus.common.allocation import AllocatorConfig, ThrustAllocator
+    from fmus.common.vessel import VesselParams
+
+    vp = VesselParams()
+    a = ThrustAllocator(AllocatorConfig(vp.x, vp.y, vp.f_max, vp.azimuth, vp.alpha0, slew_step=0.1))
+    rng = np.random.default_rng(22)
+    s0, s1, s2 = a._scale_l
+    for failed in itertools.product([False, True], repeat=3):
+        hit = a._pattern(list(failed))
+        Bs, P, big = hit[3], hit[4], hit[10]
+        assert (big > 0.0) == (sum(failed) <= 1), failed
+        if big == 0.0:
+            continue
+        for k in range(3000):
+            scale = 10.0 ** rng.uniform(-300, math.log10(big) - 1e-9)
+            t0, t1, t2 = (rng.uniform(-1.0, 1.0, 3) * scale * (rng.random(3) < 0.8)).tolist()
+            y = P.dot([t0, t1, t2])
+            r0, r1, r2 = Bs.dot(y).tolist()
+            a0, a1, a2 = abs(t0 / s0), abs(t1 / s1), abs(t2 / s2)
+            tol_r = 1e-12 * (1.0 + max(a0, a1, a2))
+            assert abs((r0 - t0) / s0) <= tol_r and abs((r1 - t1) / s1) <= tol_r and abs((r2 - t2) / s2) <= tol_r
+    b = ThrustAllocator(AllocatorConfig(vp.x, vp.y, vp.f_max, vp.azimuth, vp.alpha0, slew_step=0.1))
+    pattern = b._pattern
+    b._pattern = lambda failed: pattern(failed)[:10] + (0.0,)  # no bound: the test is always made
+    prev = vp.alpha0.tolist()
+    for k in range(500):
+        failed = (rng.random(3) < 0.2).tolist()
+        tau = (rng.uniform(-1.0, 1.0, 3) * np.array([30.0, 30.0, 12.0])).tolist()
+        got, want = a.allocate_floats(tau, failed, prev), b.allocate_floats(tau, failed, prev)
+        assert repr(got) == repr(want)
+        prev = got[1]
+
+
+@pytest.mark.parametrize("unwrap", [False, True])
+def test_fmu_outputs_from_step_floats_are_pack_of_step(unwrap):
+    """The dtvsc FMU's outputs, DtvscController.step_floats packed by ControllerIo.pack_floats,
+    are the list ControllerIo.pack makes of DtvscController.step's arrays (the path before):
+    every value and type, with and without unwrapped azimuth commands, through failures."""
+    from fmus.common.controller_io import ControllerIo
+    from fmus.dtvsc.controller import DtvscController
+
+    fast, ref = DtvscController(), DtvscController()
+    io_f, io_r = (ControllerIo(3, [0.0, 0.0, 0.0], unwrap) for _ in range(2))
+    rho = fast.rho.tolist()
+    rng = np.random.default_rng(23)
+    eta, nu = np.array([0.0, 0.0, 3.0]), np.zeros(3)
+    for k in range(300):
+        target = [1.0, -1.0, -3.0] if k < 150 else [-2.0, 0.5, 3.1]
+        failed = [bool(rng.random() < 0.3) if 100 <= k < 200 else False for _ in range(3)]
+        eta = eta + rng.normal(scale=[0.02, 0.02, 0.05])
+        nu = 0.9 * nu + rng.normal(scale=[0.01, 0.01, 0.005])
+        args = (eta.tolist(), nu.tolist(), list(target), failed)
+        thrust, alpha, o27, _, feasible = fast.step_floats(*args)
+        got = io_f.pack_floats(thrust, alpha, o27, rho, feasible)
+        o = ref.step(*args)
+        want = io_r.pack(o.thrust, o.alpha, o.tau_c, o.tau_ach, o.tau_unmet, o.s, o.tau_eq, o.tau_n, o.tau_I,
+                         o.eta_d, o.nu_d, ref.rho, o.feasible)
+        assert [(type(x), repr(x)) for x in got] == [(type(x), repr(x)) for x in want], k

@@ -131,6 +131,7 @@ class ControllerIo:
         self.n = int(n_thrusters)
         self.unwrap = bool(unwrap)
         self.alpha_out = [float(a) for a in alpha0][: self.n]
+        self._pad = [0.0] * (MAX_THRUSTERS - self.n)  # outputs of the thrusters not in use
 
     @staticmethod
     def split_inputs(u, n):
@@ -142,6 +143,16 @@ class ControllerIo:
             return [float(a) for a in alpha]
         out = [prev + wrap_angle(float(a) - prev) for a, prev in zip(alpha, self.alpha_out)]
         return out
+
+    def pack_floats(self, thrust: list, alpha: list, o27: list, rho: list, feasible: bool) -> list:
+        """:meth:`pack` (committing) of a step given as lists of plain floats: thrust and alpha
+        per thruster in use, o27 the 27 floats tau_c, tau_ach, tau_unmet, s, tau_eq, tau_n,
+        tau_I, eta_d, nu_d (3 each, in output order), rho its 3; the same list in one pass.
+        The lists are not changed, and alpha may be kept (as the last azimuth commands)."""
+        pad = self._pad
+        angles = self._angles(alpha) if self.unwrap else alpha
+        self.alpha_out = angles
+        return [*thrust, *pad, *angles, *pad, *o27, *rho, feasible]
 
     def pack(self, thrust, alpha, tau_c, tau_ach, tau_unmet, s, tau_eq, tau_n, tau_I, eta_d, nu_d, rho, feasible,
              commit: bool = True) -> list:

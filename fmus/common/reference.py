@@ -264,6 +264,7 @@ class ReferenceGenerator:
         self.eta_d = [0.0, 0.0, 0.0]
         self.eta_d_dot = [0.0, 0.0, 0.0]
         self.nu_star = [0.0, 0.0, 0.0]
+        self._psi_star, self._psi_star_w = math.nan, math.nan  # last setpoint heading and its wrap (direct form)
 
     # -- pre-filter reference model (mode 1) --------------------------------
     @staticmethod
@@ -312,11 +313,12 @@ class ReferenceGenerator:
         raw = np.clip(raw, -self.V, self.V)  # (21)
         return nu_star_prev + np.clip(raw - nu_star_prev, -self.rho_star, self.rho_star)  # (20)
 
-    def _reference_velocity_floats(self, eta_d: list, eta_d_dot: list, eta_hat: list, nu_star_prev: list):
+    def _reference_velocity_floats(self, eta_d: list, eta_d_dot: list, eta_hat: list, nu_star_prev: list,
+                                   c: float, s: float):
         """:meth:`reference_velocity` on plain floats: w = eta_d_dot + K e, e = eta_d - eta_hat
         (heading wrapped), nu*_raw = R(psi)^T w (2), clipped to V (21), its change to rho*
         (20); np.clip(x, lo, hi) = min(max(x, lo), hi) written out as conditional
-        expressions (the same value). Returns (nu*, e)."""
+        expressions (the same value). c, s: cos and sin of eta_hat[2]. Returns (nu*, e)."""
         K0, K1, K2 = self._Kp_l
         V0, V1, V2 = self._V_l
         q0, q1, q2 = self._rho_star_l
@@ -325,7 +327,6 @@ class ReferenceGenerator:
         w0 = eta_d_dot[0] + K0 * e[0]
         w1 = eta_d_dot[1] + K1 * e[1]
         w2 = eta_d_dot[2] + K2 * e[2]
-        c, s = math.cos(eta_hat[2]), math.sin(eta_hat[2])
         r0, r1, r2 = c * w0 + s * w1, -s * w0 + c * w1, w2  # R(psi)^T w
         r0 = -V0 if -V0 > r0 else (V0 if V0 < r0 else r0)  # (21)
         r1 = -V1 if -V1 > r1 else (V1 if V1 < r1 else r1)
@@ -336,9 +337,11 @@ class ReferenceGenerator:
         d2 = -q2 if -q2 > d2 else (q2 if q2 < d2 else d2)
         return [p0 + d0, p1 + d1, p2 + d2], e
 
-    def compute_floats(self, eta_hat: list, eta_star: list) -> tuple[list, list, list, list]:
+    def compute_floats(self, eta_hat: list, eta_star: list, cos_psi: float | None = None,
+                       sin_psi: float | None = None) -> tuple[list, list, list, list]:
         """:meth:`compute` on lists of plain floats; returns lists (eta_d, eta_d_dot, nu*, e),
-        e = eta_d - eta_hat with the heading error wrapped (what (29) integrates)."""
+        e = eta_d - eta_hat with the heading error wrapped (what (29) integrates).
+        cos_psi, sin_psi: math.cos and math.sin of eta_hat[2] if the caller has them."""
         if not self.started:
             eta_d0 = [float(v) for v in self.p.eta0] if self.p.start == 1 else list(eta_hat)
             eta_d0[2] = wrap_angle(eta_d0[2])
@@ -346,12 +349,18 @@ class ReferenceGenerator:
         else:
             eta_d0, v0, nu0 = self.eta_d, self.eta_d_dot, self.nu_star
         if self.p.mode == MODE_DIRECT:
-            eta_d = [eta_star[0], eta_star[1], wrap_angle(eta_star[2])]
+            psi_star = eta_star[2]
+            if psi_star != self._psi_star:  # the setpoint changes rarely: wrap its heading once
+                # (equal floats are the same bits or +-0, whose wrap is the same +0.0)
+                self._psi_star, self._psi_star_w = psi_star, wrap_angle(psi_star)
+            eta_d = [eta_star[0], eta_star[1], self._psi_star_w]
             v = [0.0, 0.0, 0.0]
         else:
             eta_d, v = self.advance_model(np.array(eta_d0), np.array(v0), eta_star)
             eta_d, v = eta_d.tolist(), v.tolist()
-        nu, e = self._reference_velocity_floats(eta_d, v, eta_hat, nu0)
+        if cos_psi is None:
+            cos_psi, sin_psi = math.cos(eta_hat[2]), math.sin(eta_hat[2])
+        nu, e = self._reference_velocity_floats(eta_d, v, eta_hat, nu0, cos_psi, sin_psi)
         return eta_d, v, nu, e
 
     def commit_floats(self, eta_d: list, eta_d_dot: list, nu_star: list) -> None:

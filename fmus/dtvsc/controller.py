@@ -204,6 +204,7 @@ class DtvscController:
         self.K_I = np.asarray(p.K_I, float)
         self.tau_I_max = np.asarray(p.tau_I_max, float)
         self._K_I_l, self._tau_I_max_l = self.K_I.tolist(), self.tau_I_max.tolist()
+        self._K_I_Ts_l = [k * p.Ts for k in self._K_I_l]  # K_I Ts of (29)
         # state, plain floats (lists of 3, or one per thruster)
         self.k = 0
         self.tau_I = [0.0, 0.0, 0.0]
@@ -215,16 +216,45 @@ class DtvscController:
     def step(self, eta_hat, nu_hat, eta_ref, failed=None) -> ControllerOutput:
         """One sample from the inputs at t (see module doc). eta_hat, eta_ref:
         [n (m), e (m), psi (rad)]; nu_hat: [u, v (m/s), r (rad/s)]; failed:
-        bool per thruster.
+        bool per thruster. The vectors of the result are views of one array;
+        :meth:`step_floats` is the same sample as lists of plain floats."""
+        thrust, alpha, o27, nu, feasible = self.step_floats(eta_hat, nu_hat, eta_ref, failed)
+        o = np.array([*thrust, *alpha, *o27, *nu])  # one conversion instead of twelve
+        nf = len(thrust)
+        j = 2 * nf
+        return ControllerOutput(o[:nf], o[nf:j], o[j:j + 3], o[j + 3:j + 6], o[j + 6:j + 9], o[j + 9:j + 12],
+                                o[j + 12:j + 15], o[j + 15:j + 18], o[j + 18:j + 21], o[j + 21:j + 24],
+                                o[j + 24:j + 27], o[j + 27:], feasible)
+
+    def step_floats(self, eta_hat, nu_hat, eta_ref, failed=None) -> tuple[list, list, list, list, bool]:
+        """:meth:`step` as lists of plain floats: (thrust, alpha, o27, nu, feasible), o27 the 27
+        floats tau_c, tau_ach, tau_unmet, s, tau_eq, tau_n, tau_I, eta_d, nu* (3 each, in the
+        order of the FMU's outputs). The FMU packs these without an array in between.
 
         On plain floats throughout (3-vectors: numpy's per-call cost exceeds the
         arithmetic); only the matrix-vector products stay in numpy, so every double is
         the one the vector form gives (tests/test_perf_fastpaths.py replays the vector
         form of this step against it)."""
         p = self.p
-        eta = _vector3(eta_hat, "eta_hat")
-        nu_in = _vector3(nu_hat, "nu_hat")
-        eta_ref = _vector3(eta_ref, "eta_ref")
+        # inputs: 9 plain floats; one finiteness test of their sum (finite only if all are;
+        # an overflowing sum of finite values only takes the per-vector check, which accepts)
+        eta = None
+        if type(eta_hat) is list and type(nu_hat) is list and type(eta_ref) is list:  # the adapter's slices
+            try:
+                a0, a1, a2 = eta_hat
+                b0, b1, b2 = nu_hat
+                c0, c1, c2 = eta_ref
+                a0, a1, a2, b0, b1, b2 = float(a0), float(a1), float(a2), float(b0), float(b1), float(b2)
+                c0, c1, c2 = float(c0), float(c1), float(c2)
+            except (TypeError, ValueError):
+                pass
+            else:
+                if math.isfinite(a0 + a1 + a2 + b0 + b1 + b2 + c0 + c1 + c2):
+                    eta, nu_in, eta_ref_l = [a0, a1, a2], [b0, b1, b2], [c0, c1, c2]
+        if eta is None:
+            eta = _vector3(eta_hat, "eta_hat")
+            nu_in = _vector3(nu_hat, "nu_hat")
+            eta_ref_l = _vector3(eta_ref, "eta_ref")
         psi = eta[2]
         c, s_ = math.cos(psi), math.sin(psi)
         eta_in = eta
@@ -243,15 +273,17 @@ class DtvscController:
             psi = eta[2]
             c, s_ = math.cos(psi), math.sin(psi)
 
-        eta_d, eta_d_dot, nu_star, e = self.ref.compute_floats(eta, eta_ref)  # e = eta_d - eta, heading wrapped
+        # e = eta_d - eta, heading wrapped; c, s_: cos and sin of eta[2], shared with the reference
+        eta_d, eta_d_dot, nu_star, e = self.ref.compute_floats(eta, eta_ref_l, c, s_)
         tau_star, tau_eq, tau_n, s, dnu = self.law.compute_floats(nu, nu_star)
 
         # integral action (29) with clamp and conditional integration: per component
-        # np.sign(inc) == np.sign(unmet) with unmet != 0, and np.clip, on plain floats
-        Ts = p.Ts
+        # np.sign(inc) == np.sign(unmet) with unmet != 0, and np.clip, on plain floats;
+        # K_I Ts precomputed (the product is evaluated left to right: the same double)
         tau_I = []
-        for ki, ep, un, ti, tmax in zip(self._K_I_l, self.e_prev, self.unmet_prev_n, self.tau_I, self._tau_I_max_l):
-            inc = ki * Ts * ep
+        for kt, ep, un, ti, tmax in zip(self._K_I_Ts_l, self.e_prev, self.unmet_prev_n, self.tau_I,
+                                        self._tau_I_max_l):
+            inc = kt * ep
             if (inc > 0.0 and un > 0.0) or (inc < 0.0 and un < 0.0):
                 inc = 0.0
             t = ti + inc
@@ -277,14 +309,10 @@ class DtvscController:
         self.tau_I = tau_I
         self.e_prev = e
         self.eta_prev = eta_in
-        self.predictor.commit(tau_ach)
+        if p.delay_predict:
+            self.predictor.commit(tau_ach)
         u0, u1, u2 = unmet if not feasible else (0.0, 0.0, 0.0)
         self.unmet_prev_n = [c * u0 - s_ * u1, s_ * u0 + c * u1, u2]
         self.alpha_prev = alpha
         self.k += 1
-        # the output vectors as views of one new array (one conversion instead of twelve)
-        o = np.array(thrust + alpha + tau_c + tau_ach + unmet + s + tau_eq + tau_n + tau_I + eta_d + nu_star + nu)
-        j = 2 * nf
-        return ControllerOutput(o[:nf], o[nf:j], o[j:j + 3], o[j + 3:j + 6], o[j + 6:j + 9], o[j + 9:j + 12],
-                                o[j + 12:j + 15], o[j + 15:j + 18], o[j + 18:j + 21], o[j + 21:j + 24],
-                                o[j + 24:j + 27], o[j + 27:], feasible)
+        return thrust, alpha, [*tau_c, *tau_ach, *unmet, *s, *tau_eq, *tau_n, *tau_I, *eta_d, *nu_star], nu, feasible

@@ -121,6 +121,13 @@ class DtvscFmu(FmuAdapter):
         self._n = vp.n_thrusters
         self._alpha0 = [float(a) for a in vp.alpha0]
         self.io = ControllerIo(self._n, self._alpha0, bool(params["alloc.unwrap"]))
+        self._constants()
+
+    def _constants(self):
+        """Per-step constants of the model: rho (28) as floats, the step tolerance of check_step."""
+        self._rho_l = self.model.rho.tolist()
+        Ts = self.model.p.Ts
+        self._h_tol = 1e-9 * max(1.0, Ts)
 
     def initial_outputs(self):
         z = np.zeros(3)
@@ -129,16 +136,17 @@ class DtvscFmu(FmuAdapter):
         return self.io.pack(np.zeros(self._n), self._alpha0, z, z, z, z, z, z, z, eta_d0, z, self.model.rho, True)
 
     def step_model(self, t, h, inputs):
-        why = check_step(h, self.model.p.Ts)
-        if why:
-            raise InputError(why)
-        eta, nu, ref, failed = self.io.split_inputs(inputs, self._n)
-        o = self.model.step(eta, nu, ref, failed)
-        return self.io.pack(o.thrust, o.alpha, o.tau_c, o.tau_ach, o.tau_unmet, o.s, o.tau_eq, o.tau_n, o.tau_I,
-                            o.eta_d, o.nu_d, self.model.rho, o.feasible)
+        Ts = self.model.p.Ts
+        if abs(h - Ts) > self._h_tol:  # check_step's test, its tolerance computed once
+            raise InputError(check_step(h, Ts))
+        n = self._n  # inputs: ControllerIo.split_inputs
+        thrust, alpha, o27, _, feasible = self.model.step_floats(inputs[0:3], inputs[3:6], inputs[6:9],
+                                                                 inputs[9:9 + n])
+        return self.io.pack_floats(thrust, alpha, o27, self._rho_l, feasible)
 
     def get_model_state(self):
         return copy.deepcopy((self.model, self.io))
 
     def set_model_state(self, state):
         self.model, self.io = copy.deepcopy(state)
+        self._constants()

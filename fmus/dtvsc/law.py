@@ -146,9 +146,13 @@ class SlidingModeLaw:
         f0, f1, f2 = self.F.dot(nu).tolist()
         tau_eq = [r0 - f0 - a0 * d0 - b0 * p0, r1 - f1 - a1 * d1 - b1 * p1, r2 - f2 - a2 * d2 - b2 * p2]  # (26)
         # (27); at the first sample tau_n(-1) := s(0), see compute
-        tn1 = self.tau_n1 if self.started else s
-        tau_n = [th * (1.0 if si > 0.0 else -1.0) * (abs(si) - r) if abs(si) > r else t1 - si
-                 for si, r, th, t1 in zip(s, self._rho_l, self._theta_l, tn1)]
+        s0, s1, s2 = s
+        u0, u1, u2 = self.tau_n1 if self.started else s
+        h0, h1, h2 = self._rho_l
+        c0, c1, c2 = self._theta_l
+        tau_n = [c0 * (1.0 if s0 > 0.0 else -1.0) * (abs(s0) - h0) if abs(s0) > h0 else u0 - s0,
+                 c1 * (1.0 if s1 > 0.0 else -1.0) * (abs(s1) - h1) if abs(s1) > h1 else u1 - s1,
+                 c2 * (1.0 if s2 > 0.0 else -1.0) * (abs(s2) - h2) if abs(s2) > h2 else u2 - s2]
         return [tau_eq[0] + tau_n[0], tau_eq[1] + tau_n[1], tau_eq[2] + tau_n[2]], tau_eq, tau_n, s, dnu  # (25)
 
     def commit(self, out: LawOutput, tau_n_applied=None) -> None:
