@@ -29,18 +29,20 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-#: component -> (module, class) of the model whose ``step`` is replayed
+#: component -> (module, class, method) of the model step that is replayed: the method
+#: the FMU's adapter calls once per step (the controller's step on plain floats,
+#: DtvscController.step_floats; ``--method step`` replays its array interface instead)
 MODELS = {
-    "plant": ("fmus.vessel_plant.model", "VesselPlant"),
-    "ekf": ("fmus.mr_ekf.ekf", "MrEkf"),
-    "ctrl": ("fmus.dtvsc.controller", "DtvscController"),
+    "plant": ("fmus.vessel_plant.model", "VesselPlant", "step"),
+    "ekf": ("fmus.mr_ekf.ekf", "MrEkf", "step"),
+    "ctrl": ("fmus.dtvsc.controller", "DtvscController", "step_floats"),
 }
 
 
 def _cls(comp):
     import importlib
 
-    mod, name = MODELS[comp]
+    mod, name, _ = MODELS[comp]
     return getattr(importlib.import_module(mod), name)
 
 
@@ -71,10 +73,10 @@ def capture(scenario: str, stop_time: float, fmu_dir: Path) -> dict:
     rec: dict = {}
     originals = {}
     for comp in MODELS:
-        cls = _cls(comp)
-        originals[comp] = cls.step
+        cls, meth = _cls(comp), MODELS[comp][2]
+        originals[comp] = getattr(cls, meth)
 
-        def wrapped(self, *args, _comp=comp, _f=cls.step, **kw):
+        def wrapped(self, *args, _comp=comp, _f=originals[comp], **kw):
             r = rec.setdefault(_comp, {"model": None, "calls": [], "out": []})
             if r["model"] is None:
                 r["model"] = copy.deepcopy(self)
@@ -83,12 +85,12 @@ def capture(scenario: str, stop_time: float, fmu_dir: Path) -> dict:
             r["out"].append(_plain(out) if out is not None else (self.x.tolist(), self.P.tolist()))
             return out
 
-        cls.step = wrapped
+        setattr(cls, meth, wrapped)
     try:
         run_inprocess(sc, fmu_dir)
     finally:
         for comp, f in originals.items():
-            _cls(comp).step = f
+            setattr(_cls(comp), MODELS[comp][2], f)
     return rec
 
 
@@ -105,22 +107,23 @@ def run_inprocess(sc, fmu_dir: Path) -> None:
     ex.run(sc.duration)
 
 
-def replay(r: dict, steps: int | None = None) -> float:
+def replay(r: dict, steps: int | None = None, method: str = "step") -> float:
     """Thread CPU seconds of replaying the (first ``steps``) steps on a copy of the model."""
     m = copy.deepcopy(r["model"])
     calls = r["calls"] if steps is None else r["calls"][:steps]
-    step = m.step
+    step = getattr(m, method)
     c0 = time.thread_time()
     for args, kw in calls:
         step(*args, **kw)
     return time.thread_time() - c0
 
 
-def reproduces(r: dict) -> bool:
+def reproduces(r: dict, method: str = "step") -> bool:
     """Replay once more and compare every step's outputs with the run's (untimed)."""
     m = copy.deepcopy(r["model"])
+    step = getattr(m, method)
     for (args, kw), want in zip(r["calls"], r["out"]):
-        out = m.step(*args, **kw)
+        out = step(*args, **kw)
         got = _plain(out) if out is not None else (m.x.tolist(), m.P.tolist())
         if got != want:
             return False
@@ -137,12 +140,15 @@ def main(argv=None) -> int:
     ap.add_argument("--replay", type=Path, default=None, help="replay a --capture FILE (no timing loop)")
     ap.add_argument("--only", choices=list(MODELS), default=None)
     ap.add_argument("--steps", type=int, default=None, help="with --replay: replay only the first N steps")
+    ap.add_argument("--method", default=None,
+                    help="with --replay: replay this method of the model on the captured arguments "
+                         "(e.g. step, the controller's array interface)")
     a = ap.parse_args(argv)
     comps = [a.only] if a.only else list(MODELS)
     if a.replay:
         rec = pickle.loads(a.replay.read_bytes())
         for c in comps:
-            cpu = replay(rec[c], a.steps)
+            cpu = replay(rec[c], a.steps, a.method or MODELS[c][2])
             n = len(rec[c]["calls"]) if a.steps is None else min(a.steps, len(rec[c]["calls"]))
             print(f"{c}: {n} steps replayed, {cpu:.3f} s CPU")
         return 0
@@ -156,8 +162,8 @@ def main(argv=None) -> int:
     for c in comps:
         r = rec[c]
         n = len(r["calls"])
-        per = [replay(r) / n * 1e6 for _ in range(a.repeat)]
-        ok = reproduces(r)
+        per = [replay(r, None, MODELS[c][2]) / n * 1e6 for _ in range(a.repeat)]
+        ok = reproduces(r, MODELS[c][2])
         print(f"  {c:6s} {statistics.median(per):7.1f} / {min(per):7.1f} us per step  ({n} steps; "
               f"outputs {'reproduced' if ok else 'DIFFER'})")
     return 0
