@@ -256,3 +256,31 @@ def test_a_step_is_quiet_on_numpy_errors_and_restores_the_hosts_error_state():
         f.step_model = broken
         assert f.do_step(0.1, 0.1) is False  # refused, logged, never raised
         assert np.geterr() == before
+
+
+def test_the_quiet_error_state_falls_back_to_np_errstate_without_numpys_context_variable(monkeypatch):
+    """Where numpy keeps its error state elsewhere (numpy < 2, or a changed private layout),
+    the adapter uses np.errstate itself, with the same effect."""
+    import builtins
+
+    from fmus.common import adapter
+
+    real_import = builtins.__import__
+
+    def no_private_ufunc_config(name, *a, **kw):
+        if name == "numpy._core._ufunc_config":
+            raise ImportError("simulated: no numpy._core._ufunc_config")
+        return real_import(name, *a, **kw)
+
+    monkeypatch.setattr(builtins, "__import__", no_private_ufunc_config)
+    enter, leave = adapter._quiet_numpy()
+    monkeypatch.setattr(builtins, "__import__", real_import)
+    with np.errstate(divide="raise"):
+        token = enter()
+        try:
+            assert isinstance(token, np.errstate)  # the public form, not the context variable's token
+            assert set(np.geterr().values()) == {"ignore"}
+            np.array([1.0]) / np.array([0.0])  # would raise under the caller's state
+        finally:
+            leave(token)
+        assert np.geterr()["divide"] == "raise"
