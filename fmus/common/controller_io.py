@@ -170,13 +170,18 @@ class ControllerIo:
         return out
 
 
+def step_tolerance(Ts: float) -> float:
+    """How far (s) a communication step h may differ from the controller sample time Ts."""
+    return 1e-9 * max(1.0, Ts)
+
+
 def check_step(h: float, Ts: float) -> str | None:
     """None if h is the controller sample time Ts, else the reason to refuse the step."""
-    if abs(h - Ts) > 1e-9 * max(1.0, Ts):
+    if abs(h - Ts) > step_tolerance(Ts):
         return (f"communication step h = {h!r} s differs from the controller sample time 'Ts' = {Ts!r} s; "
                 f"step this FMU with h = Ts")
     return None
 
 
 __all__ = ["ControllerIo", "allocation_params", "check_step", "controller_inputs", "controller_outputs", "par",
-           "DOF", "EARTH", "FORCE", "EARTH_FORCE", "NOTE_KEYS"]
+           "step_tolerance", "DOF", "EARTH", "FORCE", "EARTH_FORCE", "NOTE_KEYS"]

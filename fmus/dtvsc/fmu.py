@@ -16,7 +16,7 @@ import numpy as np
 from ..common.adapter import FmuAdapter
 from ..common.errors import InputError
 from ..common.controller_io import (DOF, EARTH, ControllerIo, allocation_params, check_step, controller_inputs,
-                                    controller_outputs, par)
+                                    controller_outputs, par, step_tolerance)
 from ..common.variables import Var
 from ..common.vessel import VesselParams, vessel_vars
 from .controller import DtvscController, DtvscParams
@@ -126,8 +126,7 @@ class DtvscFmu(FmuAdapter):
     def _constants(self):
         """Per-step constants of the model: rho (28) as floats, the step tolerance of check_step."""
         self._rho_l = self.model.rho.tolist()
-        Ts = self.model.p.Ts
-        self._h_tol = 1e-9 * max(1.0, Ts)
+        self._h_tol = step_tolerance(self.model.p.Ts)
 
     def initial_outputs(self):
         z = np.zeros(3)
@@ -137,7 +136,7 @@ class DtvscFmu(FmuAdapter):
 
     def step_model(self, t, h, inputs):
         Ts = self.model.p.Ts
-        if abs(h - Ts) > self._h_tol:  # check_step's test, its tolerance computed once
+        if abs(h - Ts) > self._h_tol:  # check_step's test, with step_tolerance(Ts) computed once
             raise InputError(check_step(h, Ts))
         n = self._n  # inputs: ControllerIo.split_inputs
         thrust, alpha, o27, _, feasible = self.model.step_floats(inputs[0:3], inputs[3:6], inputs[6:9],
