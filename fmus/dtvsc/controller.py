@@ -172,15 +172,8 @@ class ControllerOutput:
 
 
 def _vector3(v, name: str) -> list:
-    """An input 3-vector as 3 finite plain floats; InputError naming it otherwise."""
-    if type(v) is list and len(v) == 3:  # the adapter's input slices
-        try:
-            a, b, c = float(v[0]), float(v[1]), float(v[2])
-        except (TypeError, ValueError):
-            pass
-        else:
-            if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
-                return [a, b, c]
+    """An input 3-vector as 3 finite plain floats; InputError naming it otherwise. (The
+    check of anything but three lists of finite floats: step_floats tests those at once.)"""
     arr = np.asarray(v, float)
     if arr.shape != (3,) or not all(math.isfinite(x) for x in arr.tolist()):
         raise InputError(f"'{name}' must be 3 finite values, got {arr!r}")
