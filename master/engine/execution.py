@@ -266,15 +266,25 @@ class _Slave:
         Any other setting of this FMU (:meth:`write`) and a new array layout forget what was
         sent, so the next push sets every input."""
         c = self.fmu.component
-        pushed = self._pushed
         for typ, (vr, val, ptr, n) in self._in_list:
-            b = val.tobytes()
-            if pushed.get(typ) == b:
+            if self._holds(typ, val):
                 continue
             st = self._set[typ](c, vr, n, ptr)
             if st > fmi2Warning:
                 self.check(st, f"fmi2Set{typ}", t)
-            pushed[typ] = b
+
+    def _holds(self, typ: str, val) -> bool:
+        """Whether the FMU holds the input values ``val`` of type ``typ`` already (the last
+        batch set); if not, they are recorded as set now (a failing set ends the run)."""
+        b = val.tobytes()
+        if self._pushed.get(typ) == b:
+            return True
+        self._pushed[typ] = b
+        return False
+
+    def _forget_pushed(self, typ: str) -> None:
+        """A single value of type ``typ`` was set: the next batch sets every input again."""
+        self._pushed.pop(typ, None)
 
     def pull_outputs(self, t: float) -> None:
         c = self.fmu.component
@@ -308,7 +318,7 @@ class _Slave:
     def write(self, var: str, value, t: float) -> None:
         typ, vr, val = self._single(var)
         val[0] = _cast(typ, value)
-        self._pushed.pop(typ, None)  # the FMU's inputs may now differ from the last push
+        self._forget_pushed(typ)  # the FMU's inputs may now differ from the last push
         self.check(self._set[typ](self.fmu.component, vr, 1, val), f"fmi2Set{typ}({var}={value!r})", t)
 
 

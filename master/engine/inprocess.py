@@ -145,22 +145,17 @@ class InProcessSlave(_Slave):
     # ---- the calls that replace FMI
     def push_inputs(self, t: float) -> None:
         # as _Slave.push_inputs: values the model holds already are not set again
-        pushed = self._pushed
         if self.mode == "adapter":
             for typ, ii, val, conv in self._in_py:
-                b = val.tobytes()
-                if pushed.get(typ) != b:
+                if not self._holds(typ, val):
                     self._setters[typ](ii, val.tolist())
-                    pushed[typ] = b
             if self.adapter.log_queue:
                 self._drain_log()
             return
         v = self.adapter._v
         for typ, ii, val, conv in self._in_py:
-            b = val.tobytes()
-            if pushed.get(typ) == b:
+            if self._holds(typ, val):
                 continue
-            pushed[typ] = b
             if typ == "Real":
                 for i, x in zip(ii, val.tolist()):
                     v[i] = x
@@ -204,8 +199,8 @@ class InProcessSlave(_Slave):
         return _py(v.type, out[0])
 
     def write(self, var: str, value, t: float) -> None:
-        self._pushed.pop(self.vars[var].type, None)  # the model's inputs may now differ from the last push
         v = self.vars[var]
+        self._forget_pushed(v.type)  # the model's inputs may now differ from the last push
         self._setters[v.type]([self.adapter._index[var]], [_cast(v.type, value)])
         if self.adapter.log_queue:
             self._drain_log()
