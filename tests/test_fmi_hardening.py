@@ -226,11 +226,9 @@ def test_a_step_is_quiet_on_numpy_errors_and_restores_the_hosts_error_state():
     import warnings
 
     from fmus.mr_ekf.fmu import MrEkfFmu
+    from tests.fmi_util import inprocess_adapter
 
-    f = MrEkfFmu(instance_name="ekf", resources=None, visible=False)
-    f.setup_experiment(0.0)
-    f.enter_initialization_mode()
-    f.exit_initialization_mode()
+    f, _ = inprocess_adapter(MrEkfFmu, "ekf")
     real_step = f.step_model
     seen = {}
 
