@@ -17,23 +17,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
 from pathlib import Path
 
-MARK = "@@dpcosim-measure@@ "
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from master.studies.profile import MARK, child_env  # noqa: E402  (this checkout's measurement protocol)
 
 
 def _ensure_built(tree: Path) -> None:
     code = "from master.studies.runner import ensure_built; ensure_built('build/fmus', quiet=True)"
-    subprocess.run([sys.executable, "-c", code], cwd=tree, env=_env(tree), check=True)
-
-
-def _env(tree: Path) -> dict:
-    return dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
-                MKL_NUM_THREADS="1")
+    subprocess.run([sys.executable, "-c", code], cwd=tree, env=child_env(tree), check=True)
 
 
 def measure(tree: Path, kind: str, scenario: str, stop_time: float | None) -> dict:
@@ -41,7 +37,7 @@ def measure(tree: Path, kind: str, scenario: str, stop_time: float | None) -> di
            "--scenario", scenario, "--no-breakdown"]
     if stop_time is not None:
         cmd += ["--stop-time", repr(stop_time)]
-    p = subprocess.run(cmd, capture_output=True, text=True, env=_env(tree), cwd=tree)
+    p = subprocess.run(cmd, capture_output=True, text=True, env=child_env(tree), cwd=tree)
     for line in p.stdout.splitlines():
         if line.startswith(MARK):
             return json.loads(line[len(MARK):])

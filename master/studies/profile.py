@@ -263,6 +263,16 @@ class _MemProbe(Observer):
 MARK = "@@dpcosim-measure@@ "
 
 
+def child_env(root) -> dict[str, str]:
+    """The environment of a measured process running the checkout at ``root``: single-threaded
+    BLAS unless the caller chose otherwise, and that checkout first on the module path."""
+    env = dict(_os.environ)
+    for k, v in SINGLE_THREAD_ENV.items():
+        env.setdefault(k, v)
+    env["PYTHONPATH"] = str(root) + (_os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
 def measure_subprocess(kind: str, fmu_dir, scenario: str = "case1", stop_time: float | None = None,
                        out_dir=None, breakdown: bool = True, timeout: float | None = None) -> dict[str, Any]:
     """:func:`measure` in a fresh Python process (single-threaded BLAS), so
@@ -274,12 +284,8 @@ def measure_subprocess(kind: str, fmu_dir, scenario: str = "case1", stop_time: f
         cmd += ["--out", str(out_dir)]
     if not breakdown:
         cmd += ["--no-breakdown"]
-    env = dict(_os.environ)
-    for k, v in SINGLE_THREAD_ENV.items():
-        env.setdefault(k, v)
     root = _Path(__file__).resolve().parents[2]
-    env["PYTHONPATH"] = str(root) + (_os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    p = _subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout, cwd=str(root))
+    p = _subprocess.run(cmd, capture_output=True, text=True, env=child_env(root), timeout=timeout, cwd=str(root))
     for line in p.stdout.splitlines():
         if line.startswith(MARK):
             return _json.loads(line[len(MARK):])
@@ -319,11 +325,8 @@ def count_instructions(kind: str, fmu_dir, scenario: str = "case1", span: tuple[
     if not 0.0 < t1 < t2:
         raise ValueError(f"instruction span {span!r}: need 0 < T1 < T2 (s)")
     py = _os.path.realpath(_sys.executable)
-    env = dict(_os.environ)
-    for k, v in SINGLE_THREAD_ENV.items():
-        env.setdefault(k, v)
     root = _Path(__file__).resolve().parents[2]
-    env["PYTHONPATH"] = str(root) + (_os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env = child_env(root)
     totals = {}
     with tempfile.TemporaryDirectory(prefix="dpcosim_cg_") as tmp:
         for T in (t1, t2):
