@@ -7,7 +7,9 @@
 callgrind, the difference of STEPS 0 and 1000 gives the instructions of 1000 doSteps' own
 work (docs/PERFORMANCE.md, "Fourth pass: filter (MR-EKF)"). Prints figures; asserts nothing.
 """
-import copy, pickle, sys, time
+import pickle
+import sys
+import time
 from pathlib import Path
 
 
