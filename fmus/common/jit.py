@@ -1,0 +1,172 @@
+"""Optional compilation of the models' hot kernels with numba, and its cache.
+
+A kernel is a plain function written in the subset of Python and numpy that numba
+compiles (scalars, ``math``, numpy arrays and loops). :func:`njit` compiles it with
+numba when numba can be imported and ``DPCOSIM_JIT`` is not ``0``; otherwise it returns
+the function itself, so the same source runs interpreted on any host that has only
+numpy and scipy (the FMUs promise no more). A model chooses its path once, at
+construction, with :func:`enabled`; its interpreted path stays the reference that the
+tests compare the compiled one with.
+
+Why a cache of our own: numba's ``cache=True`` files the compiled code under a folder
+named after the *path* of the source file. An FMU is unpacked into a new temporary
+folder by most hosts (fmpy, libcosim), so numba would recompile every kernel on every
+load (seconds). :class:`ContentCacheLocator` files it instead under a folder named by
+the SHA-256 of the source file's bytes and the module's name: the same FMU unpacked
+anywhere finds the code compiled by an earlier load, and an edited kernel file never
+meets a stale entry (numba's own index also checks that stamp). One limit follows, as
+with numba's cache: a kernel's entry does not see edits to *other* files, so a kernel
+calls only kernels of its own file (or of this module, whose hash is mixed in too).
+
+Environment:
+
+* ``DPCOSIM_JIT=0``: never compile (the interpreted path everywhere, e.g. to compare
+  or under valgrind); unset or ``1``: compile when numba is importable.
+* ``DPCOSIM_JIT_CACHE``: the cache folder (default ``$XDG_CACHE_HOME/dpcosim/jit``,
+  i.e. ``~/.cache/dpcosim/jit``). If no folder is writable, kernels are compiled in
+  memory at each load (correct, only slower to start).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+_ENV = "DPCOSIM_JIT"
+_ENV_CACHE = "DPCOSIM_JIT_CACHE"
+#: set in a kernel module's globals by :func:`njit`: only such modules use the content cache
+_MARK = "__dpcosim_jit__"
+
+_state: dict = {}  # "numba": the module or None, "error": why it is not used, "cache": folder or None
+
+
+def _numba():
+    """numba, or None (not installed, disabled, or failing to import)."""
+    if "numba" not in _state:
+        _state["numba"], _state["error"] = None, ""
+        if os.environ.get(_ENV, "1").strip() == "0":
+            _state["error"] = f"disabled by {_ENV}=0"
+        else:
+            try:
+                import numba  # noqa: F401  (optional)
+
+                _install_locator(numba)
+                _state["numba"] = numba
+            except Exception as e:  # ImportError, or a broken llvmlite: stay interpreted
+                _state["error"] = f"numba not usable: {type(e).__name__}: {e}"
+    return _state["numba"]
+
+
+def enabled() -> bool:
+    """Whether kernels are compiled in this process."""
+    return _numba() is not None
+
+
+def status() -> str:
+    """One line for logs: which path the kernels take, and why."""
+    nb = _numba()
+    if nb is None:
+        return f"kernels interpreted ({_state['error']})"
+    return f"kernels compiled by numba {nb.__version__} (cache: {cache_root() or 'none, in memory'})"
+
+
+def cache_root() -> Path | None:
+    """The writable cache folder, or None."""
+    if "cache" not in _state:
+        cands = []
+        if os.environ.get(_ENV_CACHE):
+            cands.append(Path(os.environ[_ENV_CACHE]))
+        else:
+            xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+            cands.append(Path(xdg) / "dpcosim" / "jit")
+            import tempfile
+
+            cands.append(Path(tempfile.gettempdir()) / f"dpcosim-jit-{os.getuid() if hasattr(os, 'getuid') else 0}")
+        _state["cache"] = None
+        for c in cands:
+            try:
+                c.mkdir(parents=True, exist_ok=True)
+                probe = c / f".probe-{os.getpid()}"
+                probe.write_bytes(b"")
+                probe.unlink()
+                _state["cache"] = c
+                break
+            except OSError:
+                continue
+    return _state["cache"]
+
+
+def _file_digest(path: str) -> str:
+    h = hashlib.sha256()
+    h.update(Path(path).read_bytes())
+    h.update(Path(__file__).read_bytes())  # this module's rules are part of every kernel
+    return h.hexdigest()
+
+
+def _install_locator(numba) -> None:
+    from numba.core import caching
+
+    if any(getattr(c, "_dpcosim", False) for c in caching.CacheImpl._locator_classes):
+        return
+
+    class ContentCacheLocator(caching._CacheLocator):
+        """Cache files of a kernel module under ``<cache root>/<module>-<sha256 of its source>``."""
+
+        _dpcosim = True
+
+        def __init__(self, py_func, py_file):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._digest = _file_digest(py_file)
+            mod = py_func.__module__ or Path(py_file).stem
+            self._path = str(cache_root() / f"{mod}-{self._digest[:20]}")
+
+        def get_cache_path(self):
+            return self._path
+
+        def get_source_stamp(self):
+            return self._digest
+
+        def get_disambiguator(self):
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if not py_func.__globals__.get(_MARK) or cache_root() is None or not os.path.isfile(py_file):
+                return None
+            self = cls(py_func, py_file)
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                return None
+            return self
+
+    caching.CacheImpl._locator_classes.insert(0, ContentCacheLocator)
+    globals()["ContentCacheLocator"] = ContentCacheLocator
+
+
+def njit(*args, **opts):
+    """``@njit`` / ``@njit(**numba options)``: the function compiled by numba (``cache=True``
+    in the content cache, unless given), or the function itself when kernels are interpreted.
+    Either way the result has ``py_func``, the interpreted original."""
+
+    def wrap(f):
+        nb = _numba()
+        if nb is None:
+            f.py_func = f
+            return f
+        f.__globals__[_MARK] = True
+        o = {"cache": cache_root() is not None, **opts}
+        return nb.njit(**o)(f)
+
+    if args and callable(args[0]) and not opts:
+        return wrap(args[0])
+    return wrap
+
+
+def compiled_signatures(kernel) -> int:
+    """How many type signatures a compiled kernel holds (0 when interpreted); for tests."""
+    return len(getattr(kernel, "signatures", ()) or ())
+
+
+__all__ = ["njit", "enabled", "status", "cache_root", "compiled_signatures"]
