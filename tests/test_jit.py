@@ -1,0 +1,112 @@
+"""fmus.common.jit: optional numba compilation and its content-keyed cache.
+
+Each case runs in a fresh interpreter, since the choice of path (compiled or
+interpreted) and the cache folder are made once per process."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+
+KERNEL = textwrap.dedent('''
+    from fmus.common.jit import njit
+
+
+    @njit
+    def sum_sq(x):
+        """Sum of squares (a stand-in kernel)."""
+        s = 0.0
+        for i in range(x.shape[0]):
+            s += x[i] * x[i]
+        return s
+''')
+
+PROBE = textwrap.dedent('''
+    import json, sys
+    import numpy as np
+    sys.path.insert(0, sys.argv[1])
+    import demo_kernel as k
+    from fmus.common import jit
+    out = {"enabled": jit.enabled(), "status": jit.status(), "value": k.sum_sq(np.arange(4.0)),
+           "same": k.sum_sq.py_func is k.sum_sq, "root": str(jit.cache_root())}
+    st = getattr(k.sum_sq, "stats", None)
+    if st is not None:
+        out["hits"], out["misses"] = sum(st.cache_hits.values()), sum(st.cache_misses.values())
+    print(json.dumps(out))
+''')
+
+
+def _numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except Exception:
+        return False
+    return True
+
+
+needs_numba = pytest.mark.skipif(not _numba_available(), reason="numba is not installed")
+
+
+def _run(folder: Path, env: dict) -> dict:
+    e = {**os.environ, "PYTHONPATH": str(REPO), **env}
+    r = subprocess.run([sys.executable, "-c", PROBE, str(folder)], env=e, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _kernel_in(folder: Path, text: str = KERNEL) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "demo_kernel.py").write_text(text)
+    return folder
+
+
+def test_disabled_gives_the_plain_function(tmp_path):
+    out = _run(_kernel_in(tmp_path / "a"), {"DPCOSIM_JIT": "0", "DPCOSIM_JIT_CACHE": str(tmp_path / "c")})
+    assert out["enabled"] is False
+    assert out["same"] is True  # py_func is the function itself
+    assert out["value"] == 14.0
+    assert "DPCOSIM_JIT=0" in out["status"]
+
+
+@needs_numba
+def test_cache_is_found_from_a_new_folder_and_misses_after_an_edit(tmp_path):
+    """The same source in another folder (an FMU unpacked anew) loads the compiled code;
+    an edited source compiles afresh instead of meeting the old entry."""
+    env = {"DPCOSIM_JIT": "1", "DPCOSIM_JIT_CACHE": str(tmp_path / "cache")}
+    first = _run(_kernel_in(tmp_path / "unpack1"), env)
+    assert first["enabled"] is True and first["same"] is False
+    assert (first["hits"], first["misses"]) == (0, 1)
+    assert first["value"] == 14.0
+    assert first["root"] == str(tmp_path / "cache")
+    second = _run(_kernel_in(tmp_path / "unpack2"), env)
+    assert (second["hits"], second["misses"]) == (1, 0)
+    edited = _run(_kernel_in(tmp_path / "unpack3", KERNEL + "\n# edited\n"), env)
+    assert (edited["hits"], edited["misses"]) == (0, 1)
+    assert edited["value"] == 14.0
+
+
+@needs_numba
+def test_unwritable_cache_still_compiles(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    out = _run(_kernel_in(tmp_path / "a"), {"DPCOSIM_JIT": "1", "DPCOSIM_JIT_CACHE": str(blocker / "cache")})
+    assert out["enabled"] is True and out["same"] is False
+    assert out["root"] == "None"
+    assert out["value"] == 14.0
+    assert "in memory" in out["status"]
+
+
+def test_status_names_the_path():
+    from fmus.common import jit
+
+    s = jit.status()
+    assert s.startswith("kernels compiled by numba") == jit.enabled()
+    json.dumps(s)  # a plain string, for logs
