@@ -274,9 +274,11 @@ def child_env(root) -> dict[str, str]:
 
 
 def measure_subprocess(kind: str, fmu_dir, scenario: str = "case1", stop_time: float | None = None,
-                       out_dir=None, breakdown: bool = True, timeout: float | None = None) -> dict[str, Any]:
+                       out_dir=None, breakdown: bool = True, timeout: float | None = None,
+                       env: dict[str, str] | None = None) -> dict[str, Any]:
     """:func:`measure` in a fresh Python process (single-threaded BLAS), so
-    that engines do not share imports, caches or peak-memory figures."""
+    that engines do not share imports, caches or peak-memory figures. ``env``: more
+    environment variables for that process (e.g. an empty kernel cache)."""
     cmd = [_sys.executable, "-m", "master.studies.profile", "--kind", kind, "--fmus", str(fmu_dir), "--scenario", scenario]
     if stop_time is not None:
         cmd += ["--stop-time", repr(float(stop_time))]
@@ -285,7 +287,8 @@ def measure_subprocess(kind: str, fmu_dir, scenario: str = "case1", stop_time: f
     if not breakdown:
         cmd += ["--no-breakdown"]
     root = _Path(__file__).resolve().parents[2]
-    p = _subprocess.run(cmd, capture_output=True, text=True, env=child_env(root), timeout=timeout, cwd=str(root))
+    p = _subprocess.run(cmd, capture_output=True, text=True, env={**child_env(root), **(env or {})}, timeout=timeout,
+                        cwd=str(root))
     for line in p.stdout.splitlines():
         if line.startswith(MARK):
             return _json.loads(line[len(MARK):])
@@ -444,6 +447,9 @@ def bench_main(argv=None) -> int:
     ap.add_argument("--only-instructions", action="store_true", help="only the --instructions figures")
     ap.add_argument("--instructions-span", type=float, nargs=2, default=(10.0, 30.0), metavar=("T1", "T2"),
                     help="stop times (s) of the two callgrind runs; their difference is measured (default 10 30)")
+    ap.add_argument("--jit-cold", action="store_true",
+                    help="also: the start-up of (a) with an empty kernel cache (numba compiles every kernel) "
+                         "against a warm one, 10 s simulated")
     ap.add_argument("--json", type=_Path, default=None, help="also write all figures here")
     a = ap.parse_args(argv)
     limit_blas_threads()
@@ -459,6 +465,15 @@ def bench_main(argv=None) -> int:
     print(f"{sc.name}: {sc.duration:g} s simulated, rates {sc.rates}; {platform.machine()} Python "
           f"{platform.python_version()}, {_os.cpu_count()} CPUs, load average {_loadavg()} (shared machine: "
           f"absolute times drift, ratios count); BLAS threads 1; each engine in a fresh process", flush=True)
+    from fmus.common import jit
+
+    report["jit"] = jit.status()
+    print(f"  {jit.status()}; DPCOSIM_JIT=0 measures the interpreted path", flush=True)
+    if jit.enabled():  # untimed: compile what the cache lacks, so that no measured run pays for it
+        for k in sorted({"a" if k.startswith(("a", "c")) else "b" for k in a.engines}):
+            measure_subprocess(k, fmu_dir, a.scenario, 1.0, breakdown=False)
+    if a.jit_cold and jit.enabled():
+        report["jit_cold"] = jit_cold_start(fmu_dir, a.scenario)
     only = a.only_long or a.only_campaign or a.only_instructions
     if not only:
         runs: dict[str, list[dict]] = {k: [] for k in a.engines}
@@ -534,6 +549,23 @@ def bench_main(argv=None) -> int:
     if a.json:
         a.json.write_text(_json.dumps(report, indent=2, default=str))
     return 0
+
+
+def jit_cold_start(fmu_dir, scenario: str = "case1", stop_time: float = 10.0) -> dict[str, Any]:
+    """(a) over ``stop_time`` with an empty kernel cache (every kernel compiled) and then with
+    the cache that run filled: what a first use costs, and what a later one does."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="dpcosim-jit-cold-") as d:
+        env = {"DPCOSIM_JIT_CACHE": d}
+        cold = measure_subprocess("a", fmu_dir, scenario, stop_time, breakdown=False, env=env)
+        warm = measure_subprocess("a", fmu_dir, scenario, stop_time, breakdown=False, env=env)
+    out = {"stop_time_s": stop_time, "cold_run_s": cold["run_s"], "cold_setup_s": cold.get("setup_s"),
+           "warm_run_s": warm["run_s"], "warm_setup_s": warm.get("setup_s")}
+    print(f"  kernel compilation, (a) over {stop_time:g} s: empty cache run {out['cold_run_s']:.2f} s "
+          f"(setup {out['cold_setup_s'] or 0:.2f} s), warm cache run {out['warm_run_s']:.2f} s "
+          f"(setup {out['warm_setup_s'] or 0:.2f} s)", flush=True)
+    return out
 
 
 def long_run(fmu_dir, scenario: str = "case1", long_duration: float = 86400.0, short_duration: float = 2000.0):
