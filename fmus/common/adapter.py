@@ -218,6 +218,10 @@ class FmuAdapter(Fmi2Slave):
                 "real_in_rng": {i: (-1.7e308 if v.min is None else float(v.min),
                                     1.7e308 if v.max is None else float(v.max))
                                 for i, v in enumerate(decl) if v.causality == "input" and v.type == "Real"},
+                # the same for set_integer's fast path: the Integer inputs' (lo, hi), open bounds as the
+                # 32-bit range an fmi2Integer can hold
+                "int_in_rng": {i: (-2 ** 31 if v.min is None else int(v.min), 2 ** 31 - 1 if v.max is None else int(v.max))
+                               for i, v in enumerate(decl) if v.causality == "input" and v.type == "Integer"},
                 # type -> the value references of that type (a C-level subset test in _bad_fast)
                 "vr_by_type": {t: frozenset(i for i, v in enumerate(decl) if v.type == t)
                                for t in {v.type for v in decl}},
@@ -238,6 +242,7 @@ class FmuAdapter(Fmi2Slave):
         self._par_vrs: list[int] = lay["params"]
         self._types: list[str] = lay["types"]
         self._real_in_rng: dict[int, tuple[float, float]] = lay["real_in_rng"]
+        self._int_in_rng: dict[int, tuple[int, int]] = lay["int_in_rng"]
         self._vr_by_type: dict[str, frozenset] = lay["vr_by_type"]
         # inputs and outputs as list slices where their value references are contiguous
         # (they are in every dpcosim FMU: one C-level copy per step instead of a Python loop)
@@ -460,26 +465,32 @@ class FmuAdapter(Fmi2Slave):
         # bad value is pending, the checked path would only store float(value); do that.
         # Anything else (parameters, out-of-range, NaN/inf, unknown vr, pending errors)
         # takes the checked path below, with its logging, unchanged.
-        if not self._bad:
-            try:
-                rng = self._real_in_rng
-                vals = [float(x) for x in values]
-                if len(vals) == len(vrs):
-                    for vr, x in zip(vrs, vals):
-                        lo, hi = rng[vr]
-                        if not lo <= x <= hi:
-                            break
-                    else:
-                        v = self._v
-                        for vr, x in zip(vrs, vals):
-                            v[vr] = x
-                        return
-            except (KeyError, TypeError, ValueError):
-                pass
-        self._set(vrs, values, "Real", "fmi2SetReal")
+        if self._bad or not self._set_inputs_fast(vrs, values, float, self._real_in_rng):
+            self._set(vrs, values, "Real", "fmi2SetReal")
+
+    def _set_inputs_fast(self, vrs, values, conv, rng) -> bool:
+        """Store ``conv(value)`` for every value reference if each is an input of ``rng`` (vr ->
+        (lo, hi)) and each converted value lies within its range; True if it did. Otherwise
+        nothing is stored and the caller takes the checked path, with its logging."""
+        try:
+            vals = [conv(x) for x in values]
+            if len(vals) != len(vrs):
+                return False
+            for vr, x in zip(vrs, vals):
+                lo, hi = rng[vr]
+                if not lo <= x <= hi:
+                    return False
+        except (KeyError, TypeError, ValueError, OverflowError):
+            return False
+        v = self._v
+        for vr, x in zip(vrs, vals):
+            v[vr] = x
+        return True
 
     def set_integer(self, vrs, values):
-        self._set(vrs, values, "Integer", "fmi2SetInteger")
+        # the same fast path for the host's per-step Integer inputs (the filter's sample counters)
+        if self._bad or not self._set_inputs_fast(vrs, values, int, self._int_in_rng):
+            self._set(vrs, values, "Integer", "fmi2SetInteger")
 
     def set_boolean(self, vrs, values):
         self._set(vrs, values, "Boolean", "fmi2SetBoolean")
