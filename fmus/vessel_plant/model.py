@@ -44,6 +44,13 @@ force, bias (piecewise linear between grid knots) likewise.
 
 A step is atomic: everything is computed in locals and committed at the end, after a
 finiteness check; an exception leaves the model unchanged.
+
+Compiled path (kernels.py, when fmus.common.jit compiles kernels): the same step in one
+compiled call on preallocated arrays, chosen once at construction (``jit``) for the
+configurations it covers (wave modes 0 and 1, no bias, no wind); the others, and every
+host without numba, run the interpreted step below, which stays the reference. In the
+compiled path the state lives in arrays (``_jst``); t, j, x, the thrusters' f and alpha and
+the sensors' value, count and next_k are published from them after each step.
 """
 from __future__ import annotations
 
@@ -53,12 +60,14 @@ import numpy as np
 
 from ..common.errors import InputError, ParameterError
 from ..common.geometry import wrap_angle
+from ..common.jit import enabled as _jit_enabled
 from ..common.vessel import MAX_THRUSTERS, VesselParams
+from . import kernels as _k
 from . import rng as _rng
 from .params import check_ranges, default_params
 from .sensors import Sensor
 from .thrusters import ThrusterBank
-from .waves import G, HarmonicWaves, LinearWaveModel, check_hull, drift_transfer
+from .waves import G, HULL_WINDOWS, HarmonicWaves, LinearWaveModel, check_hull, drift_transfer
 from .wind import Wind
 
 EPS_T = 1e-9  # s, nodes closer than this are one node
@@ -78,11 +87,20 @@ OUTPUT_NAMES: list[str] = (
 )
 
 
+#: nodes per step the compiled path's work arrays hold at first (grown on demand)
+JIT_NODES = 8
+#: offset patterns of the harmonic sums the compiled path keeps (HarmonicWaves.sum_matrix)
+JIT_SUM_SLOTS = 4
+
+
 class VesselPlant:
     """The plant. ``params``: FMI-named parameter values overriding the defaults
-    (``params.default_params()``), e.g. ``VesselPlant({"nonlinear": False})``."""
+    (``params.default_params()``), e.g. ``VesselPlant({"nonlinear": False})``.
+    ``jit``: False keeps the interpreted step even where the compiled one is available."""
 
-    def __init__(self, params: dict | None = None):
+    jit = False  # the compiled path (kernels.py) is used
+
+    def __init__(self, params: dict | None = None, jit: bool = True):
         p = default_params()
         if params:
             check_ranges(params)
@@ -174,6 +192,167 @@ class VesselPlant:
         self._out = self._outputs(0.0, self.x, wf0, self.harm_sums([0.0])[:, 0].tolist() if self.harm else None,
                                   self.b_knot, (0.0, 0.0, 0.0),
                                   self.wind.pressure([0.0])[0] if self.wind.active else None)
+        self.jit = bool(jit) and self.jit_covers() and _jit_enabled()
+        if self.jit:
+            self._jit_setup()
+
+    # ------------------------------------------------------------ compiled path (kernels.py)
+    def jit_covers(self) -> bool:
+        """Whether the compiled step covers this configuration (kernels.py module doc)."""
+        return self.wave_mode in (0, 1) and not self.bias_on and not self.wind.active
+
+    def _jit_setup(self) -> None:
+        """The kernel's arrays from the state just built (constants, state, tables, work)."""
+        K = _k
+        par = np.zeros(K.P_LEN)
+        par[K.P_DT], par[K.P_RP], par[K.P_RH] = self.dt, self.pos.rate, self.head.rate
+        par[K.P_SDP], par[K.P_SDH] = self.pos.std, self.head.std
+        par[K.P_MI:K.P_MI + 9] = self._mi
+        par[K.P_D:K.P_D + 9] = self._d
+        par[K.P_NL:K.P_NL + 8] = self._nl
+        par[K.P_NONLIN], par[K.P_DRIFT], par[K.P_SLOW] = self.nonlinear, self.drift_on, self.drift_slow
+        par[K.P_HARM], par[K.P_MODE], par[K.P_POINT] = self.harm is not None, self.wave_mode, self._point_body
+        par[K.P_CB], par[K.P_SB] = self._cb, self._sb
+        par[K.P_KX:K.P_KN + 1] = self._drift
+        par[K.P_A2] = self.harm.a2_mean if self.harm is not None else 1.0
+        par[K.P_RX:K.P_RPSI + 1] = self.rao
+        par[K.P_RAMP] = self.ramp
+        thr = self.thr
+        par[K.P_TF], par[K.P_SLEW], par[K.P_FMODE] = thr.T_f, thr.slew, thr.fail_mode
+        par[K.P_BLOCK] = _rng.BLOCK
+        n_thr = self.n_thr
+        tp = np.zeros((K.T_ROWS, n_thr))
+        tp[K.T_X], tp[K.T_Y], tp[K.T_FM], tp[K.T_AZ], tp[K.T_A0] = thr.x, thr.y, thr.f_max, thr.azimuth, thr.alpha0
+        hw = self.harm
+        rows = 2
+        if hw is not None:
+            waves = np.ascontiguousarray(np.vstack((hw.w, hw.phi, hw.a, hw.ak)))
+            if not self._point_body:
+                hi = hw.hull_interpolant(*self.hull)
+                par[K.P_SPACING], par[K.P_INVSP], par[K.P_INVHALF] = hi.spacing, hi.inv_spacing, hi.inv_half
+                rows = 2 * hi.n1
+        else:
+            waves = np.zeros((4, 1))
+        n = waves.shape[1]
+        st = np.zeros(K.S_F + 2 * n_thr)
+        st[K.S_T], st[K.S_J] = self.t, self.j
+        st[K.S_X:K.S_X + 6] = self.x
+        st[K.S_PNEXT], st[K.S_PCNT], st[K.S_PVAL:K.S_PVAL + 2] = self.pos.next_k, self.pos.count, self.pos.value
+        st[K.S_HNEXT], st[K.S_HCNT], st[K.S_HVAL] = self.head.next_k, self.head.count, self.head.value[0]
+        st[K.S_ZT], st[K.S_ZROT] = math.nan, 0.0  # no phasors held yet
+        st[K.S_F:K.S_F + n_thr] = thr.f
+        st[K.S_F + n_thr:] = thr.alpha
+        self._jpar, self._jthr, self._jwaves = par, tp, waves
+        self._jst, self._jst2 = st, st.copy()
+        self._jinp = np.zeros(K.I_CMD + 3 * n_thr)
+        self._jout = np.zeros(len(OUTPUT_NAMES))
+        self._jzc, self._jzn = np.zeros(2 * n), np.zeros(2 * n)
+        self._jhullK = np.zeros((HULL_WINDOWS, rows, n))  # windows of HullInterpolant.coefficients
+        self._jhullm = np.full((HULL_WINDOWS, 2), -1, dtype=np.int64)  # their (m, q); q = -1: empty slot
+        self._jnoise_p, self._jnoise_h = np.zeros((_rng.BLOCK, 2)), np.zeros((_rng.BLOCK, 1))
+        self._jiw = np.zeros(K.I_IW, dtype=np.int64)
+        self._jiw[K.I_PBLK] = self._jiw[K.I_HBLK] = -1
+        self._jhull_next = 0  # the hull window replaced next when the table is full
+        self._jit_alloc(JIT_NODES)
+
+    def _jit_alloc(self, nodes: int) -> None:
+        """Work arrays for up to ``nodes`` nodes per step; the sum-matrix table emptied."""
+        q = 2 * nodes + 1
+        n = self._jwaves.shape[1]
+        self._jwk = np.zeros((_k.W_ROWS, q))
+        self._jmc = np.zeros((JIT_SUM_SLOTS, 3 * q + 1, 2 * n))
+        self._jmk = np.zeros((JIT_SUM_SLOTS, q + 1), dtype=np.int64)
+
+    def _jit_supply(self, status: int, h, args, windows: int) -> None:
+        """What the kernel asked for (kernels.py statuses), or the step's error. ``windows``: how
+        many hull windows this step has been given before (the table grows rather than evict one
+        that the same step needs)."""
+        K, iw = _k, self._jiw
+        req = int(iw[K.I_REQ])
+        if status == K.NEED_SUMS:
+            key = tuple(int(v) for v in self._jwk[K.W_KEY, :req])
+            M, rot, q = self.harm.sum_matrix(key)
+            slot = int(iw[K.I_NEXT_SUM])
+            self._jmc[slot, :3 * q] = M
+            self._jmc[slot, 3 * q] = rot.view(np.float64)
+            self._jmk[slot, 0] = q
+            self._jmk[slot, 1:q + 1] = key
+            iw[K.I_NEXT_SUM] = (slot + 1) % JIT_SUM_SLOTS
+        elif status == K.NEED_WINDOW:
+            Kc, q = self.harm.hull_interpolant(*self.hull).coefficients(req)
+            slots = self._jhullm.shape[0]
+            free = np.flatnonzero(self._jhullm[:, 1] < 0)
+            if free.size:
+                slot = int(free[0])
+            elif windows >= slots:  # every window held may be needed by this step
+                self._jhullK = np.concatenate((self._jhullK, np.zeros_like(self._jhullK)))
+                self._jhullm = np.concatenate((self._jhullm, np.full_like(self._jhullm, -1)))
+                slot = slots
+            else:  # first in, first out
+                slot = self._jhull_next % slots
+                self._jhull_next = slot + 1
+            self._jhullK[slot, :2 * (q + 1)] = Kc
+            self._jhullm[slot] = (req, q)
+        elif status in (K.NEED_POS_NOISE, K.NEED_HEAD_NOISE):
+            sensor, which = (self.pos, K.I_PBLK) if status == K.NEED_POS_NOISE else (self.head, K.I_HBLK)
+            b0, b1 = req // _rng.BLOCK, int(iw[K.I_REQ_LAST]) // _rng.BLOCK
+            rows = np.concatenate([sensor.noise.block(b) for b in range(b0, b1 + 1)])
+            if status == K.NEED_POS_NOISE:
+                self._jnoise_p = rows
+            else:
+                self._jnoise_h = rows
+            iw[which] = b0
+        elif status == K.GROW:
+            self._jit_alloc(2 * ((self._jwk.shape[1] - 1) // 2))
+        elif status == K.BAD_INPUT:
+            self._check_inputs(h, *args)
+            raise InputError("non-finite input (sum overflows): inputs must be finite")
+        elif status == K.NON_FINITE:
+            raise FloatingPointError(f"state became non-finite at t = {self.t + h:g} s: "
+                                     f"{self._jst2[_k.S_X:_k.S_X + 6].tolist()}")
+        else:
+            raise RuntimeError(f"plant kernel: unknown status {status}")
+
+    def _step_jit(self, h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset, current_speed,
+                  current_dir) -> list:
+        """VesselPlant.step by kernels.plant_step (same inputs, outputs and errors)."""
+        n = self.n_thr
+        tc, ac, fl = thrust_cmd[:n], alpha_cmd[:n], failed[:n]
+        if len(tc) < n or len(ac) < n or len(fl) < n:
+            pad = (0.0,) * n
+            tc, ac, fl = (*tc, *pad)[:n], (*ac, *pad)[:n], (*fl, *pad)[:n]
+        inp = self._jinp
+        try:
+            inp[:] = (h, current_speed, current_dir, pos_offset[0], pos_offset[1], pos_dropout, head_dropout,
+                      *tc, *ac, *fl)
+        except (TypeError, ValueError):
+            self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
+            raise
+        st, stn, zc, zn = self._jst, self._jst2, self._jzc, self._jzn
+        step = _k.plant_step
+        windows = 0
+        while True:
+            status = step(self._jpar, self._jthr, self._jwaves, st, stn, inp, self._jout, zc, zn, self._jmc,
+                          self._jmk, self._jhullK, self._jhullm, self._jnoise_p, self._jnoise_h, self._jwk, self._jiw)
+            if not status:
+                break
+            self._jit_supply(status, h, (thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir),
+                             windows)
+            windows += status == _k.NEED_WINDOW
+        # ---- commit: the new state becomes the current one, and is published
+        self._jst, self._jst2 = stn, st
+        if self.harm is not None:  # new phasors (kernels.wave_sums)
+            self._jzc, self._jzn = zn, zc
+        v = stn.tolist()
+        self.t, self.j, self.x = v[0], int(v[1]), v[2:8]
+        pos, head, thr = self.pos, self.head, self.thr
+        pos.next_k, pos.count, pos.value = int(v[8]), int(v[9]), v[10:12]
+        head.next_k, head.count, head.value = int(v[12]), int(v[13]), v[14:15]
+        thr.f, thr.alpha = v[17:17 + n], v[17 + n:]
+        out = self._jout.tolist()
+        out[3], out[4] = pos.count, head.count
+        self._out = out
+        return out
 
     # ------------------------------------------------------------ helpers
     def harm_sums(self, times):
@@ -386,6 +565,9 @@ class VesselPlant:
     def step(self, h: float, thrust_cmd=(), alpha_cmd=(), failed=(), pos_dropout=False, head_dropout=False,
              pos_offset=(0.0, 0.0), current_speed=0.0, current_dir=0.0) -> list:
         """Advance from self.t to self.t + h (s) with inputs held; returns outputs."""
+        if self.jit:
+            return self._step_jit(h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset,
+                                  current_speed, current_dir)
         tc_, ac_, fl_ = self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
         pos_offset = (float(pos_offset[0]), float(pos_offset[1]))  # so that every output is a Python float
         dt = self.dt

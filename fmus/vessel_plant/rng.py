@@ -42,7 +42,10 @@ class KeyedNormal:
     def row(self, k: int) -> list:
         b = k // BLOCK
         if b != self._blk:
-            g = generator(self.seed, self.stream, b)
-            self._rows = g.standard_normal((BLOCK, self.width)).tolist()
+            self._rows = self.block(b).tolist()
             self._blk = b
         return self._rows[k - b * BLOCK]
+
+    def block(self, b: int) -> np.ndarray:
+        """Rows b BLOCK .. (b + 1) BLOCK - 1 as a (BLOCK, width) array (not cached)."""
+        return generator(self.seed, self.stream, b).standard_normal((BLOCK, self.width))

@@ -301,7 +301,22 @@ class HarmonicWaves:
         eps) rad (tests/test_perf_fastpaths.py). Same sums as :meth:`sums` to round-off (BLAS
         order instead of two matrix products)."""
         t0 = float(times[0])
-        key = tuple([round((t - t0) * 1e12) for t in times])  # ps
+        M, rot, q = self.sum_matrix(tuple([round((t - t0) * 1e12) for t in times]))  # offsets in ps
+        if self.z_time == t0:
+            z0, nrot = self.z, self.z_rot
+        else:
+            z0, nrot = self.phasor(t0), 0
+        r = (M @ z0.view(np.float64)).tolist()
+        if nrot + 1 >= PHASE_REANCHOR:
+            z1, nrot = self.phasor(float(times[-1])), 0
+        else:
+            z1, nrot = z0 * rot, nrot + 1
+        return [r[:q], r[q:2 * q], r[2 * q:]], z1, nrot
+
+    def sum_matrix(self, key: tuple) -> tuple[np.ndarray, np.ndarray, int]:
+        """(M, rot, q) of :meth:`step_sums` for the offsets key (integers, ps): the (3 q x 2 n) matrix
+        of the rows zeta, sum a sin theta, sum a k sin theta against (Re z_0, Im z_0, ...) and the
+        end rotation exp(i omega s_end); cached per offset pattern."""
         hit = self._sum_mats.get(key)
         if hit is None:
             ws = np.multiply.outer(np.array(key) / 1e12, self.w)
@@ -318,17 +333,7 @@ class HarmonicWaves:
             if len(self._sum_mats) > 8:
                 self._sum_mats.clear()
             self._sum_mats[key] = hit
-        M, rot, q = hit
-        if self.z_time == t0:
-            z0, nrot = self.z, self.z_rot
-        else:
-            z0, nrot = self.phasor(t0), 0
-        r = (M @ z0.view(np.float64)).tolist()
-        if nrot + 1 >= PHASE_REANCHOR:
-            z1, nrot = self.phasor(float(times[-1])), 0
-        else:
-            z1, nrot = z0 * rot, nrot + 1
-        return [r[:q], r[q:2 * q], r[2 * q:]], z1, nrot
+        return hit
 
     def hold_phase(self, t: float, z: np.ndarray, n_rot: int) -> None:
         """Keep the phasors z = exp(i theta_i(t)) of :meth:`step_sums` for the step starting at t."""
