@@ -65,7 +65,8 @@ S_ZT, S_ZROT = 15, 16  # time of the held phasors (NaN: none), rotations since e
 S_F = 17  # thrust (n_thr), then the angles (n_thr)
 
 # ---- inp: h, current speed and direction, position offset, dropouts, then per thruster
-I_H, I_VC, I_BC, I_ON, I_OE, I_PDO, I_HDO, I_CMD = 0, 1, 2, 3, 4, 5, 6, 7  # then thrust, alpha, failed (n_thr each)
+# (L >= n_thr entries each, L = (len(inp) - I_CMD) / 3: the thrusters beyond n_thr are ignored)
+I_H, I_VC, I_BC, I_ON, I_OE, I_PDO, I_HDO, I_CMD = 0, 1, 2, 3, 4, 5, 6, 7  # then thrust, alpha, failed
 
 # ---- wk: work rows of length cap (cap = 2 nodes + 1 stage times)
 W_TIME, W_S, W_EX, W_TX, W_TY, W_TN, W_S0, W_S1, W_S2, W_KXF, W_KYF, W_KNF = range(12)
@@ -143,6 +144,7 @@ def thrusters(par, thr, st, st_new, inp, wk, nt):
     """thrusters.py ThrusterBank.plan and evaluate, (T1)-(T3): tau rows W_TX, W_TY, W_TN at the
     nt stage times, thrust and angle (wrapped at commit) at the last one into st_new."""
     n = thr.shape[1]
+    L = (inp.shape[0] - I_CMD) // 3
     t0 = st[S_T]
     tf = par[P_TF]
     for k in range(nt):
@@ -157,7 +159,7 @@ def thrusters(par, thr, st, st_new, inp, wk, nt):
         fm = thr[T_FM, i]
         f0 = st[S_F + i]
         a0 = st[S_F + n + i]
-        if inp[I_CMD + 2 * n + i] != 0.0:  # failed
+        if inp[I_CMD + 2 * L + i] != 0.0:  # failed
             if fail_zero:
                 f0 = fc = 0.0
             else:
@@ -166,7 +168,7 @@ def thrusters(par, thr, st, st_new, inp, wk, nt):
         else:
             fc = min(max(inp[I_CMD + i], -fm), fm)
             if thr[T_AZ, i] != 0.0:
-                d = wrap_angle(inp[I_CMD + n + i] - a0)  # (T2): the shortest way round
+                d = wrap_angle(inp[I_CMD + L + i] - a0)  # (T2): the shortest way round
                 sg = 1.0 if d > 0 else -1.0
                 mag = abs(d)
             else:
@@ -384,9 +386,12 @@ def plant_step(par, thr, waves, st, st_new, inp, out, zc, zn, mcache, mkeys, hul
     n_thr = thr.shape[1]
     h = inp[I_H]
     vc = inp[I_VC]
-    tot = vc + inp[I_BC] + inp[I_ON] + inp[I_OE]
-    for i in range(2 * n_thr):
-        tot += inp[I_CMD + i]
+    L = (inp.shape[0] - I_CMD) // 3
+    s_tc = s_ac = 0.0  # one finiteness check of the sum, in the order of model.py _check_inputs
+    for i in range(n_thr):
+        s_tc += inp[I_CMD + i]
+        s_ac += inp[I_CMD + L + i]
+    tot = s_tc + s_ac + vc + inp[I_BC] + inp[I_ON] + inp[I_OE]
     if not math.isfinite(tot) or vc < 0 or not (h > 0) or not math.isfinite(h):
         return BAD_INPUT
     t0 = st[S_T]

@@ -55,6 +55,7 @@ the sensors' value, count and next_k are published from them after each step.
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -91,6 +92,7 @@ OUTPUT_NAMES: list[str] = (
 JIT_NODES = 8
 #: offset patterns of the harmonic sums the compiled path keeps (HarmonicWaves.sum_matrix)
 JIT_SUM_SLOTS = 4
+_PACK: dict = {}  # thruster input length -> struct pack_into of the compiled path's input array
 
 
 class VesselPlant:
@@ -244,7 +246,7 @@ class VesselPlant:
         st[K.S_F + n_thr:] = thr.alpha
         self._jpar, self._jthr, self._jwaves = par, tp, waves
         self._jst, self._jst2 = st, st.copy()
-        self._jinp = np.zeros(K.I_CMD + 3 * n_thr)
+        self._jinp: dict = {}  # thruster input length -> the kernel's input array, see _step_jit
         self._jout = np.zeros(len(OUTPUT_NAMES))
         self._jzc, self._jzn = np.zeros(2 * n), np.zeros(2 * n)
         self._jhullK = np.zeros((HULL_WINDOWS, rows, n))  # windows of HullInterpolant.coefficients
@@ -317,15 +319,21 @@ class VesselPlant:
                   current_dir) -> list:
         """VesselPlant.step by kernels.plant_step (same inputs, outputs and errors)."""
         n = self.n_thr
-        tc, ac, fl = thrust_cmd[:n], alpha_cmd[:n], failed[:n]
-        if len(tc) < n or len(ac) < n or len(fl) < n:
+        L = len(thrust_cmd)
+        if L < n or len(alpha_cmd) != L or len(failed) != L:  # padded to n_thr (more are ignored)
             pad = (0.0,) * n
-            tc, ac, fl = (*tc, *pad)[:n], (*ac, *pad)[:n], (*fl, *pad)[:n]
-        inp = self._jinp
+            thrust_cmd, alpha_cmd, failed = (*thrust_cmd, *pad)[:n], (*alpha_cmd, *pad)[:n], (*failed, *pad)[:n]
+            L = n
+        inp = self._jinp.get(L)
+        if inp is None:  # the input array of this length (kernels.py, inp)
+            inp = self._jinp[L] = np.zeros(_k.I_CMD + 3 * L)
+        pack = _PACK.get(L)
+        if pack is None:
+            pack = _PACK[L] = struct.Struct(f"{_k.I_CMD + 3 * L}d").pack_into
         try:
-            inp[:] = (h, current_speed, current_dir, pos_offset[0], pos_offset[1], pos_dropout, head_dropout,
-                      *tc, *ac, *fl)
-        except (TypeError, ValueError):
+            pack(inp, 0, h, current_speed, current_dir, pos_offset[0], pos_offset[1], pos_dropout, head_dropout,
+                 *thrust_cmd, *alpha_cmd, *failed)
+        except (TypeError, ValueError, struct.error):
             self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
             raise
         st, stn, zc, zn = self._jst, self._jst2, self._jzc, self._jzn
