@@ -121,7 +121,7 @@ def test_compiled_step_with_changing_step_sizes_and_many_nodes(warm):
     p = {"sea.Hs": 0.895, "sea.omega0": 0.925, "pos.rate": 200.0, "head.rate": 70.0, "nu0.r": 2.0}
     a, b, wo, wx = side_by_side(p, 30, h=lambda k: 2.0 if k % 3 == 0 else 0.07)
     check(wo, wx)
-    assert b.pos.count > 2048 and b._jwk.shape[1] > 2 * 8 + 1 and b._jhullm.shape[0] > 16
+    assert b.pos.count > 2048 and b._jwk.shape[1] > 2 * 4 + 1 and b._jhullm.shape[0] > 16
 
 
 @compiled

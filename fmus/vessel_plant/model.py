@@ -89,7 +89,7 @@ OUTPUT_NAMES: list[str] = (
 
 
 #: nodes per step the compiled path's work arrays hold at first (grown on demand)
-JIT_NODES = 8
+JIT_NODES = 4
 #: offset patterns of the harmonic sums the compiled path keeps (HarmonicWaves.sum_matrix)
 JIT_SUM_SLOTS = 4
 _PACK: dict = {}  # thruster input length -> struct pack_into of the compiled path's input array
