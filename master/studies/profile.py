@@ -304,6 +304,34 @@ def _callgrind_total(path) -> int:
     raise RuntimeError(f"{path}: no 'summary:' or 'totals:' line (not a callgrind output file?)")
 
 
+_MAGIC = ("from numba.core.registry import cpu_target; "
+          "print(repr(cpu_target.target_context.codegen().magic_tuple()))")
+
+
+def warm_jit_cache_for_valgrind(vg: str, py: str, kind: str, fmu_dir, scenario: str) -> None:
+    """Compile the kernels for the CPU that valgrind presents, natively, before counting.
+
+    valgrind emulates an older CPU (here 'haswell' for a host with AVX-512), so under it
+    numba looks for kernels compiled for that CPU, finds none and compiles them under
+    valgrind: about 30 minutes instead of seconds. numba keys its cache by (target, CPU
+    name, CPU features); a native run with NUMBA_CPU_NAME / NUMBA_CPU_FEATURES set to what
+    numba reports under valgrind fills exactly the entries the counted runs then load.
+    Nothing to do when the kernels are interpreted."""
+    import ast
+
+    from fmus.common import jit
+
+    if not jit.enabled():
+        return
+    p = _subprocess.run([vg, "-q", "--tool=none", py, "-c", _MAGIC], capture_output=True, text=True, timeout=900)
+    try:
+        _triple, cpu, features = ast.literal_eval(p.stdout.strip().splitlines()[-1])
+    except (ValueError, SyntaxError, IndexError):
+        return  # unknown numba internals: the counted runs compile for themselves (slow, still correct)
+    measure_subprocess(kind, fmu_dir, scenario, 1.0, breakdown=False,
+                       env={"NUMBA_CPU_NAME": cpu, "NUMBA_CPU_FEATURES": features})
+
+
 def count_instructions(kind: str, fmu_dir, scenario: str = "case1", span: tuple[float, float] = (10.0, 30.0),
                        valgrind: str | None = None, timeout: float | None = 3600.0) -> dict[str, Any]:
     """Instructions executed by one engine (callgrind's Ir count), for two stop times T1 < T2
@@ -330,6 +358,7 @@ def count_instructions(kind: str, fmu_dir, scenario: str = "case1", span: tuple[
     py = _os.path.realpath(_sys.executable)
     root = _Path(__file__).resolve().parents[2]
     env = child_env(root)
+    warm_jit_cache_for_valgrind(vg, py, kind, fmu_dir, scenario)
     totals = {}
     with tempfile.TemporaryDirectory(prefix="dpcosim_cg_") as tmp:
         for T in (t1, t2):
