@@ -37,6 +37,9 @@ MODELS = {
     "ekf": ("fmus.mr_ekf.ekf", "MrEkf", "step"),
     "ctrl": ("fmus.dtvsc.controller", "DtvscController", "step_floats"),
 }
+#: other methods an FMU may call per step instead (its model's compiled path): captured too, and
+#: replayed by default when they are what the run called (the record's "method")
+ALSO = {"ctrl": ("step_outputs",)}
 
 
 def _cls(comp):
@@ -73,25 +76,31 @@ def capture(scenario: str, stop_time: float, fmu_dir: Path) -> dict:
     rec: dict = {}
     originals = {}
     for comp in MODELS:
-        cls, meth = _cls(comp), MODELS[comp][2]
-        originals[comp] = getattr(cls, meth)
+        cls = _cls(comp)
+        for meth in (MODELS[comp][2], *ALSO.get(comp, ())):
+            originals[comp, meth] = getattr(cls, meth)
 
-        def wrapped(self, *args, _comp=comp, _f=originals[comp], **kw):
-            r = rec.setdefault(_comp, {"model": None, "calls": [], "out": []})
-            if r["model"] is None:
-                r["model"] = copy.deepcopy(self)
-            r["calls"].append((copy.deepcopy(args), copy.deepcopy(kw)))
-            out = _f(self, *args, **kw)
-            r["out"].append(_plain(out) if out is not None else (self.x.tolist(), self.P.tolist()))
-            return out
+            def wrapped(self, *args, _comp=comp, _meth=meth, _f=originals[comp, meth], **kw):
+                r = rec.setdefault(_comp, {"model": None, "calls": [], "out": [], "method": _meth})
+                if r["model"] is None:
+                    r["model"] = copy.deepcopy(self)
+                r["calls"].append((copy.deepcopy(args), copy.deepcopy(kw)))
+                out = _f(self, *args, **kw)
+                r["out"].append(_plain(out) if out is not None else (self.x.tolist(), self.P.tolist()))
+                return out
 
-        setattr(cls, meth, wrapped)
+            setattr(cls, meth, wrapped)
     try:
         run_inprocess(sc, fmu_dir)
     finally:
-        for comp, f in originals.items():
-            setattr(_cls(comp), MODELS[comp][2], f)
+        for (comp, meth), f in originals.items():
+            setattr(_cls(comp), meth, f)
     return rec
+
+
+def _method(r: dict, comp: str, method: str | None = None) -> str:
+    """The method to replay: the one asked for, else the one the run called."""
+    return method or r.get("method") or MODELS[comp][2]
 
 
 def run_inprocess(sc, fmu_dir: Path) -> None:
@@ -148,7 +157,7 @@ def main(argv=None) -> int:
     if a.replay:
         rec = pickle.loads(a.replay.read_bytes())
         for c in comps:
-            cpu = replay(rec[c], a.steps, a.method or MODELS[c][2])
+            cpu = replay(rec[c], a.steps, _method(rec[c], c, a.method))
             n = len(rec[c]["calls"]) if a.steps is None else min(a.steps, len(rec[c]["calls"]))
             print(f"{c}: {n} steps replayed, {cpu:.3f} s CPU")
         return 0
@@ -162,8 +171,8 @@ def main(argv=None) -> int:
     for c in comps:
         r = rec[c]
         n = len(r["calls"])
-        per = [replay(r, None, MODELS[c][2]) / n * 1e6 for _ in range(a.repeat)]
-        ok = reproduces(r, MODELS[c][2])
+        per = [replay(r, None, _method(r, c)) / n * 1e6 for _ in range(a.repeat)]
+        ok = reproduces(r, _method(r, c))
         print(f"  {c:6s} {statistics.median(per):7.1f} / {min(per):7.1f} us per step  ({n} steps; "
               f"outputs {'reproduced' if ok else 'DIFFER'})")
     return 0

@@ -63,6 +63,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..common.errors import InputError, ParameterError
+from ..common.jit import enabled as jit_enabled
 from ..common.geometry import wrap_angle
 from ..common.vessel import VesselParams
 from ..common.allocation import AllocatorConfig, ThrustAllocator
@@ -70,6 +71,7 @@ from ..common.delay import MAX_PREDICT_SAMPLES, FeedbackPredictor
 from .control_model import damping_uncertainty_bound, discretize
 from .law import SlidingModeLaw, check_design
 from ..common.reference import ReferenceGenerator, ReferenceParams, capability
+from . import kernels as K
 
 
 @dataclass
@@ -180,8 +182,32 @@ def _vector3(v, name: str) -> list:
     return arr.tolist()
 
 
+def _input_floats(eta_hat, nu_hat, eta_ref) -> tuple[list, list, list]:
+    """The inputs eta_hat, nu_hat, eta_ref as lists of 3 finite plain floats; InputError naming
+    the vector otherwise. One finiteness test of the 9 floats' sum (finite only if all are; an
+    overflowing sum of finite values only takes the per-vector check, which accepts)."""
+    if type(eta_hat) is list and type(nu_hat) is list and type(eta_ref) is list:  # the adapter's slices
+        try:
+            a0, a1, a2 = eta_hat
+            b0, b1, b2 = nu_hat
+            c0, c1, c2 = eta_ref
+            a0, a1, a2, b0, b1, b2 = float(a0), float(a1), float(a2), float(b0), float(b1), float(b2)
+            c0, c1, c2 = float(c0), float(c1), float(c2)
+        except (TypeError, ValueError):
+            pass
+        else:
+            if math.isfinite(a0 + a1 + a2 + b0 + b1 + b2 + c0 + c1 + c2):
+                return [a0, a1, a2], [b0, b1, b2], [c0, c1, c2]
+    return _vector3(eta_hat, "eta_hat"), _vector3(nu_hat, "nu_hat"), _vector3(eta_ref, "eta_ref")
+
+
 class DtvscController:
-    def __init__(self, p: DtvscParams | None = None):
+    """compiled: run each sample as one call of :func:`.kernels.dtvsc_sample` (None: when
+    kernels are compiled in this process, fmus/common/jit.py; True also where they are not,
+    the kernel then running interpreted, for tests). Otherwise the interpreted path below,
+    the reference. The choice is made here, once."""
+
+    def __init__(self, p: DtvscParams | None = None, compiled: bool | None = None):
         p = (p or DtvscParams()).validate()
         self.p = p
         vp = p.vessel
@@ -205,6 +231,107 @@ class DtvscController:
         self.eta_prev = [0.0, 0.0, 0.0]
         self.unmet_prev_n = [0.0, 0.0, 0.0]  # R(psi) tau_unmet of the last sample (earth frame)
         self.alpha_prev = np.asarray(vp.alpha0, float).tolist()
+        self.compiled = jit_enabled() if compiled is None else bool(compiled)
+        if self.compiled:
+            self._jit_init()
+
+    # -- the compiled path --------------------------------------------------
+    def _jit_init(self) -> None:
+        """Arrays of :mod:`.kernels`: the state in two buffers (row ``_cur`` the current one),
+        the constants, the work array, and a pattern array per failure pattern."""
+        p, a, law, r = self.p, self.alloc, self.law, self.ref.p
+        n = a.n
+        c = np.zeros(K.NC)
+        for off, mat in ((K.C_F, self.F), (K.C_G, self.G), (K.C_GINV, self.Ginv), (K.C_PF, self.predictor.F),
+                         (K.C_PG, self.predictor.G)):
+            c[off:off + 9] = np.asarray(mat, float).reshape(-1)
+        for off, v in ((K.C_L1, law.l1), (K.C_L2, law.l2), (K.C_THETA, law.theta), (K.C_RHO, law.rho),
+                       (K.C_KITS, self._K_I_Ts_l), (K.C_TIMAX, self._tau_I_max_l), (K.C_KP, self.ref.Kp),
+                       (K.C_V, self.ref.V), (K.C_RHOS, self.ref.rho_star), (K.C_ETA0, [float(v) for v in r.eta0]),
+                       (K.C_SCALE, a._scale_l), (K.C_FEAS, a._feas_l)):
+            c[off:off + 3] = v
+        c[K.C_TS], c[K.C_NU_SRC], c[K.C_PRED] = p.Ts, p.nu_source, self.predictor.samples
+        c[K.C_MODE], c[K.C_START], c[K.C_REF_TS] = r.mode, r.start, r.Ts
+        c[K.C_SPEED], c[K.C_YAWRATE], c[K.C_ACC], c[K.C_YAWACC] = r.speed_max, r.yaw_rate_max, r.accel_max, r.yaw_accel_max
+        c[K.C_N], c[K.C_REV], c[K.C_SLEW], c[K.C_LIM_SQ] = n, a.cfg.reversible, a.cfg.slew_step, a._lim_sq
+        for off, v in ((K.C_X, a._x_l), (K.C_Y, a._y_l), (K.C_FMAX, a._fmax_l), (K.C_TINY, a._tiny_l),
+                       (K.C_AZ, a._az_l), (K.C_A0, a._a0_l), (K.C_COS_A0, a._cos_a0_l), (K.C_SIN_A0, a._sin_a0_l)):
+            c[off:off + n] = v
+        self._cst = c
+        self._xs = np.zeros((2, K.NS))
+        self._xs[:, K.S_ALPHA:K.S_ALPHA + n] = self.alpha_prev
+        self._cur = 0
+        self._w = np.zeros(K.NW)
+        self._pats: dict[tuple, tuple] = {}  # thruster_failed as given -> (pattern array, Bs, owner, cap)
+
+    def _jit_pattern(self, key: tuple) -> tuple:
+        """The kernel's pattern array of a failure pattern (and what the constrained stages need),
+        from the allocator's own :meth:`ThrustAllocator._pattern`."""
+        B, cap, owner, Bs, P, cap_l, owner_l, pairs, singles, plan, big = self.alloc._pattern([bool(f) for f in key])
+        m = len(owner_l)
+        pat = np.zeros(K.NP)
+        pat[K.P_M], pat[K.P_BIG] = m, big
+        pat[K.P_P:K.P_P + 3 * m] = P.reshape(-1)
+        pat[K.P_BS:K.P_BS + 3 * m] = Bs.reshape(-1)
+        pat[K.P_CAP:K.P_CAP + m] = cap
+        pat[K.P_PLAN:K.P_PLAN + self.alloc.n] = -1.0
+        for i, j in plan[0] + plan[1]:
+            pat[K.P_PLAN + i] = j
+        hit = self._pats[key] = (pat, Bs, owner, cap)
+        return hit
+
+    def _sample_compiled(self, eta_hat, nu_hat, eta_ref, failed) -> None:
+        """One sample by the kernel: its outputs in ``self._w`` (:mod:`.kernels` W_*), the state
+        committed (the buffers swapped) only once the sample is complete. Inputs checked as
+        :meth:`step_floats` checks them (InputError naming the vector)."""
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = _input_floats(eta_hat, nu_hat, eta_ref)
+        if type(failed) is list:
+            key = tuple(failed[:self.alloc.n])
+        elif failed is None:
+            key = (False,) * self.alloc.n
+        else:
+            key = tuple(np.asarray(failed, bool)[:self.alloc.n].tolist())
+        hit = self._pats.get(key)
+        if hit is None:
+            hit = self._jit_pattern(key)
+        pat = hit[0]
+        xs, cur, cst, w = self._xs, self._cur, self._cst, self._w
+        if K.dtvsc_sample(xs, cur, cst, pat, w, a0, a1, a2, b0, b1, b2, c0, c1, c2, False):
+            # stage 1 exceeds a limit: the constrained stages 2-4 (allocation.py), then the sample with their z
+            _, Bs, owner, cap = hit
+            tau = w[K.O_TAU_C:K.O_TAU_C + 3].copy()
+            m = len(cap)
+            y, stage = self.alloc._constrained(tau, tau / self.alloc.scale, w[K.W_Y:K.W_Y + m].copy(), Bs, owner)
+            w[K.W_Z:K.W_Z + m] = cap * y
+            w[K.W_STAGE] = stage
+            K.dtvsc_sample(xs, cur, cst, pat, w, a0, a1, a2, b0, b1, b2, c0, c1, c2, True)
+        self._cur = 1 - cur
+        self.k += 1
+
+    def step_outputs(self, eta_hat, nu_hat, eta_ref, failed) -> list:
+        """The compiled sample as the FMU's outputs: thrust_cmd and alpha_cmd (MAX_THRUSTERS each,
+        0.0 for the thrusters not in use), the 27 floats of :meth:`step_floats`, rho (28), and
+        alloc.feasible as a bool."""
+        self._sample_compiled(eta_hat, nu_hat, eta_ref, failed)
+        o = self._w[:K.N_OUT + 1].tolist()
+        o[K.W_FEAS] = o[K.W_FEAS] == 1.0
+        return o
+
+    def state_vector(self) -> np.ndarray:
+        """The state in the layout of :mod:`.kernels` (S_*), whichever path runs (for tests)."""
+        if self.compiled:
+            return self._xs[self._cur].copy()
+        x = np.zeros(K.NS)
+        x[K.S_K] = self.k
+        for off, v in ((K.S_TAU_I, self.tau_I), (K.S_E_PREV, self.e_prev), (K.S_ETA_PREV, self.eta_prev),
+                       (K.S_UNMET_N, self.unmet_prev_n), (K.S_DNU1, self.law.dnu1), (K.S_DNU2, self.law.dnu2),
+                       (K.S_TAU_N1, self.law.tau_n1), (K.S_ETA_D, self.ref.eta_d),
+                       (K.S_ETA_D_DOT, self.ref.eta_d_dot), (K.S_NU_STAR, self.ref.nu_star)):
+            x[off:off + 3] = v
+        x[K.S_ALPHA:K.S_ALPHA + self.alloc.n] = self.alpha_prev
+        for q, tau in enumerate(self.predictor.tau_hist if self.predictor.samples else ()):
+            x[K.S_HIST + 3 * q:K.S_HIST + 3 * q + 3] = tau
+        return x
 
     def step(self, eta_hat, nu_hat, eta_ref, failed=None) -> ControllerOutput:
         """One sample from the inputs at t (see module doc). eta_hat, eta_ref:
@@ -227,27 +354,14 @@ class DtvscController:
         On plain floats throughout (3-vectors: numpy's per-call cost exceeds the
         arithmetic); only the matrix-vector products stay in numpy, so every double is
         the one the vector form gives (tests/test_perf_fastpaths.py replays the vector
-        form of this step against it)."""
+        form of this step against it). The compiled path: :meth:`_sample_compiled`."""
+        if self.compiled:
+            self._sample_compiled(eta_hat, nu_hat, eta_ref, failed)
+            o = self._w[:K.W_NU + 3].tolist()
+            n = self.alloc.n
+            return o[:n], o[K.W_ALPHA:K.W_ALPHA + n], o[K.W_O27:K.W_RHO], o[K.W_NU:K.W_NU + 3], o[K.W_FEAS] == 1.0
         p = self.p
-        # inputs: 9 plain floats; one finiteness test of their sum (finite only if all are;
-        # an overflowing sum of finite values only takes the per-vector check, which accepts)
-        eta = None
-        if type(eta_hat) is list and type(nu_hat) is list and type(eta_ref) is list:  # the adapter's slices
-            try:
-                a0, a1, a2 = eta_hat
-                b0, b1, b2 = nu_hat
-                c0, c1, c2 = eta_ref
-                a0, a1, a2, b0, b1, b2 = float(a0), float(a1), float(a2), float(b0), float(b1), float(b2)
-                c0, c1, c2 = float(c0), float(c1), float(c2)
-            except (TypeError, ValueError):
-                pass
-            else:
-                if math.isfinite(a0 + a1 + a2 + b0 + b1 + b2 + c0 + c1 + c2):
-                    eta, nu_in, eta_ref_l = [a0, a1, a2], [b0, b1, b2], [c0, c1, c2]
-        if eta is None:
-            eta = _vector3(eta_hat, "eta_hat")
-            nu_in = _vector3(nu_hat, "nu_hat")
-            eta_ref_l = _vector3(eta_ref, "eta_ref")
+        eta, nu_in, eta_ref_l = _input_floats(eta_hat, nu_hat, eta_ref)
         psi = eta[2]
         c, s_ = math.cos(psi), math.sin(psi)
         eta_in = eta

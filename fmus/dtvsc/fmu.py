@@ -18,7 +18,7 @@ from ..common.errors import InputError
 from ..common.controller_io import (DOF, EARTH, ControllerIo, allocation_params, check_step, controller_inputs,
                                     controller_outputs, par, step_tolerance)
 from ..common.variables import Var
-from ..common.vessel import VesselParams, vessel_vars
+from ..common.vessel import MAX_THRUSTERS, VesselParams, vessel_vars
 from .controller import DtvscController, DtvscParams
 from ..common.reference import ReferenceParams, prefilter_vars, reference_start_values, reference_start_vars
 
@@ -127,6 +127,7 @@ class DtvscFmu(FmuAdapter):
         """Per-step constants of the model: rho (28) as floats, the step tolerance of check_step."""
         self._rho_l = self.model.rho.tolist()
         self._h_tol = step_tolerance(self.model.p.Ts)
+        self._compiled = self.model.compiled
 
     def initial_outputs(self):
         z = np.zeros(3)
@@ -139,6 +140,14 @@ class DtvscFmu(FmuAdapter):
         if abs(h - Ts) > self._h_tol:  # check_step's test, with step_tolerance(Ts) computed once
             raise InputError(check_step(h, Ts))
         n = self._n  # inputs: ControllerIo.split_inputs
+        if self._compiled:  # the outputs in order from the kernel's work array; alpha_cmd unwrapped if asked
+            out = self.model.step_outputs(inputs[0:3], inputs[3:6], inputs[6:9], inputs[9:9 + n])
+            io = self.io
+            if io.unwrap:
+                out[MAX_THRUSTERS:MAX_THRUSTERS + n] = io.alpha_out = io._angles(out[MAX_THRUSTERS:MAX_THRUSTERS + n])
+            else:
+                io.alpha_out = out[MAX_THRUSTERS:MAX_THRUSTERS + n]
+            return out
         thrust, alpha, o27, _, feasible = self.model.step_floats(inputs[0:3], inputs[3:6], inputs[6:9],
                                                                  inputs[9:9 + n])
         return self.io.pack_floats(thrust, alpha, o27, self._rho_l, feasible)
