@@ -263,6 +263,10 @@ class DtvscController:
         self._cur = 0
         self._w = np.zeros(K.NW)
         self._pats: dict[tuple, tuple] = {}  # thruster_failed as given -> (pattern array, Bs, owner, cap)
+        # compile (or load from the cache) now, not in the first sample: a sample on scratch arrays
+        pat = self._jit_pattern((False,) * n)[0]
+        K.dtvsc_sample(np.zeros((2, K.NS)), 0, c, pat, np.zeros(K.NW), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                       False)
 
     def _jit_pattern(self, key: tuple) -> tuple:
         """The kernel's pattern array of a failure pattern (and what the constrained stages need),
