@@ -5,16 +5,17 @@ the commands, and writes the new state and the outputs into arrays.
 
 The interpreted path (controller.py, law.py, fmus/common/reference.py, allocation.py,
 delay.py) is the reference: every line below repeats one of its operations, in the same
-order, on the same doubles, except the matrix-vector products, which are sums in index
-order as np.dot, the same BLAS call (dgemv) as the interpreted path's ndarray.dot: the same
-doubles wherever numba's BLAS (scipy's) computes as numpy's does (tests/test_jit_ctrl.py
-compares the two paths). The constrained stages are why: SLSQP (stage 4 in particular,
-stopped after 30 iterations) turns an ulp of difference in tau_c into 1e-6 in its result. The constrained stages 2-4 of the allocation stay interpreted (scipy): the
-sample returns ``NEED_CONSTRAINED``, the controller solves them, and calls the sample
-again with the allocated variables z.
+order, on the same doubles. The matrix-vector products are np.dot, i.e. the BLAS dgemv that
+the interpreted path's ndarray.dot calls (numba reaches scipy's BLAS, which gives numpy's
+doubles here); hypot is CPython's own algorithm, not the C library's. Both matter because
+of the constrained stages: SLSQP (stage 4, stopped after 30 iterations) turns an ulp of
+difference in tau_c into up to 1e-6 in its result. tests/test_jit_ctrl.py compares the two
+paths. Stages 2-4 of the allocation stay interpreted (scipy): the sample returns
+``NEED_CONSTRAINED``, the controller solves them, and calls the sample again with the
+allocated variables z.
 
 Layouts (fixed, for up to MAX_THRUSTERS thrusters and 2 MAX_THRUSTERS variables), built
-by ``DtvscController`` (``_jit_constants``, ``_jit_pattern``):
+by ``DtvscController`` (``_jit_init``, ``_jit_pattern``):
 
 * state ``xs``, one row per buffer (the sample reads row ``cur``, writes row ``1 - cur``;
   the controller swaps them only after a complete sample, so a failing sample changes
