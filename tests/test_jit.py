@@ -110,3 +110,40 @@ def test_status_names_the_path():
     s = jit.status()
     assert s.startswith("kernels compiled by numba") == jit.enabled()
     json.dumps(s)  # a plain string, for logs
+
+
+def test_python_host_by_program_name():
+    from fmus.common import jit
+
+    assert jit.python_host()  # this test process
+    assert jit.python_host("/usr/bin/python3.11") and jit.python_host("/opt/pypy3/bin/pypy3")
+    assert not jit.python_host("/usr/local/bin/cosim") and not jit.python_host("/opt/fmuChecker.linux64")
+
+
+@needs_numba
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the program is read from /proc/self/exe")
+def test_a_host_that_is_not_python_keeps_the_kernels_interpreted(tmp_path):
+    """The interpreter's own binary under another name stands in for a C host: kernels are
+    interpreted there, unless DPCOSIM_JIT=1 asks for them."""
+    import shutil
+    import site
+
+    exe = tmp_path / "host"
+    real = os.path.realpath(sys.executable)
+    try:
+        os.link(real, exe)
+    except OSError:
+        shutil.copy2(real, exe)
+    env = {**os.environ, "PYTHONHOME": sys.base_prefix,
+           "PYTHONPATH": os.pathsep.join([str(REPO), *site.getsitepackages()]),
+           "DPCOSIM_JIT_CACHE": str(tmp_path / "cache")}
+    env.pop("DPCOSIM_JIT", None)
+    code = "from fmus.common import jit; print(jit.enabled()); print(jit.status())"
+    r = subprocess.run([str(exe), "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    enabled, status = r.stdout.splitlines()[:2]
+    assert enabled == "False" and "not a Python interpreter" in status
+    r = subprocess.run([str(exe), "-c", code], env={**env, "DPCOSIM_JIT": "1"}, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[0] == "True"

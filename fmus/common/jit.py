@@ -18,10 +18,19 @@ meets a stale entry (numba's own index also checks that stamp). One limit follow
 with numba's cache: a kernel's entry does not see edits to *other* files, so a kernel
 calls only kernels of its own file (or of this module, whose hash is mixed in too).
 
+Hosts: kernels are compiled only where the program is a Python interpreter (our master,
+fmpy, libcosimpy, a notebook). A C or C++ host (libcosim's ``cosim``, the FMI Compliance
+Checker, tests/c_host) has pythonfmu start the interpreter, and pythonfmu finalizes it
+when its library is unloaded at process exit: after the C++ static destructors of
+llvmlite's LLVM have run, so numba's objects would be freed into a destroyed LLVM. The
+C-host test saw exactly that, a segmentation fault after the host's last line, now and
+then. There the kernels stay interpreted: the same results, the speed of before.
+
 Environment:
 
-* ``DPCOSIM_JIT=0``: never compile (the interpreted path everywhere, e.g. to compare
-  or under valgrind); unset or ``1``: compile when numba is importable.
+* ``DPCOSIM_JIT=0``: never compile (the interpreted path everywhere, e.g. to compare);
+  unset: compile when numba is importable and the host is a Python interpreter;
+  ``1``: compile wherever numba is importable, C hosts included (at the risk above).
 * ``DPCOSIM_JIT_CACHE``: the cache folder (default ``$XDG_CACHE_HOME/dpcosim/jit``,
   i.e. ``~/.cache/dpcosim/jit``). If no folder is writable, kernels are compiled in
   memory at each load (correct, only slower to start).
@@ -44,8 +53,12 @@ def _numba():
     """numba, or None (not installed, disabled, or failing to import)."""
     if "numba" not in _state:
         _state["numba"], _state["error"] = None, ""
-        if os.environ.get(_ENV, "1").strip() == "0":
+        mode = os.environ.get(_ENV, "").strip()
+        if mode == "0":
             _state["error"] = f"disabled by {_ENV}=0"
+        elif mode != "1" and not python_host():
+            _state["error"] = (f"the host program is not a Python interpreter ({_program()}); "
+                               f"{_ENV}=1 compiles anyway")
         else:
             try:
                 import numba  # noqa: F401  (optional)
@@ -55,6 +68,24 @@ def _numba():
             except Exception as e:  # ImportError, or a broken llvmlite: stay interpreted
                 _state["error"] = f"numba not usable: {type(e).__name__}: {e}"
     return _state["numba"]
+
+
+def _program() -> str:
+    """The path of this process's program: /proc/self/exe on Linux, else sys.executable."""
+    try:
+        exe = os.readlink("/proc/self/exe")
+    except OSError:
+        import sys
+
+        exe = sys.executable or ""
+    return exe
+
+
+def python_host(program: str | None = None) -> bool:
+    """Whether the program of this process (or ``program``) is a Python interpreter, not a
+    C/C++ host embedding one (see the module doc)."""
+    name = os.path.basename(program if program is not None else _program()).lower()
+    return name.startswith(("python", "pypy"))
 
 
 def enabled() -> bool:
@@ -169,4 +200,4 @@ def compiled_signatures(kernel) -> int:
     return len(getattr(kernel, "signatures", ()) or ())
 
 
-__all__ = ["njit", "enabled", "status", "cache_root", "compiled_signatures"]
+__all__ = ["njit", "enabled", "status", "cache_root", "compiled_signatures", "python_host"]
