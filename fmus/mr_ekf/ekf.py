@@ -44,8 +44,10 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..common.errors import InputError, ParameterError
+from ..common.jit import enabled as _jit_enabled
 from ..common.geometry import drot, rot, thruster_matrix, thruster_rows, wrap_angle
 from ..common.vessel import VesselParams
+from . import kernels as _kernels
 
 DOFS = ("n", "e", "psi")
 TWO_PI = 2.0 * math.pi
@@ -414,6 +416,14 @@ class MrEkf:
         self.nis_pos = 0.0
         self.nis_head = 0.0
         self._set_wave(self.omega0, self.lam, self.sigma)
+        #: the path of step(), chosen once: the compiled kernels (kernels.py) when numba is usable
+        self._jit = _jit_enabled()
+        # constant arguments of kernels.filter_step (contiguous float arrays, see its slots)
+        thr = np.array([self._f_max_l, self._th_x_l, self._th_y_l, self._alpha0_l,
+                        [1.0 if z else 0.0 for z in self._az_l]])
+        par = np.array(self.Rdiag_l + [float(p.gate_pos), float(p.gate_head)])
+        self._kconst = (par, int(p.gate_reacquire), thr, np.ascontiguousarray(self.Minv),
+                        np.ascontiguousarray(self.D))
 
     # -- wave model --------------------------------------------------------
     def _set_wave(self, omega0, lam, sigma) -> None:
@@ -887,18 +897,13 @@ class MrEkf:
             fll = list(map(bool, failed[:nt]))
         else:
             fll = np.array(failed, bool).reshape(-1)[:nt].tolist()
+        if self._jit:  # steps 1-3 by the compiled kernel (kernels.filter_step)
+            self._step_compiled(em, ul, al, fll, k, pos_count, head_count)
+            return
         P = self.P  # never modified in place below (copied before any write)
-        # 1. failure flags: a newly failed thruster's d is set to 0 with zero variance
-        #    (it has no effect any more); a restored one restarts from d = 0, P0.d.
+        # 1. failure flags (_apply_failures)
         if fll != self._failed_l:
-            fl, x, P = np.array(fll, bool), self.x.copy(), P.copy()
-            for i in np.flatnonzero(fl != self.failed):
-                j = self.i_d + i
-                x[j] = 0.0
-                P[j, :] = 0.0
-                P[:, j] = 0.0
-                if not fl[i]:
-                    P[j, j] = self.p.p0_d[i]
+            fl, x, P = self._apply_failures(fll)
             xl = x.tolist()
         else:
             fl, xl = self.failed, self.x.tolist()
@@ -942,6 +947,58 @@ class MrEkf:
         self.pos_updates, self.head_updates = st["pos_updates"], st["head_updates"]
         self.pos_rejected, self.head_rejected = st["pos_rejected"], st["head_rejected"]
         self.pos_consec, self.head_consec, self.reacquired = st["pos_consec"], st["head_consec"], st["reacquired"]
+
+    def _apply_failures(self, fll):
+        """Step 1 of :meth:`step` when the failure flags fll changed: a newly failed thruster's
+        d is set to 0 with zero variance (it has no effect any more); a restored one restarts
+        from d = 0, P0.d. Returns (flags as an array, x, P), new arrays."""
+        fl, x, P = np.array(fll, bool), self.x.copy(), self.P.copy()
+        for i in np.flatnonzero(fl != self.failed):
+            j = self.i_d + i
+            x[j] = 0.0
+            P[j, :] = 0.0
+            P[:, j] = 0.0
+            if not fl[i]:
+                P[j, j] = self.p.p0_d[i]
+        return fl, x, P
+
+    def _step_compiled(self, em, ul, al, fll, k, pos_count, head_count):
+        """:meth:`step` after its input checks, on the compiled path: steps 1-3 in one call of
+        :func:`.kernels.filter_step` (the same equations as the interpreted path, which the
+        tests compare it with), then the same commit. em, ul, al, fll: the checked inputs as
+        plain floats and bools; k: the number of predictions of Ts."""
+        Ts = self.p.Ts
+        if fll != self._failed_l:
+            fl, x, P = self._apply_failures(fll)
+        else:
+            fl, x, P = self.failed, self.x, self.P
+        key = (fll, Ts, self._wave_version)
+        if key != self._tkey:  # the templates of the prediction (rebuilt on the same occasions)
+            self._prepare(self._thrust_l(al, fll), self._lf_noise(fl), Ts, key)
+            self._alpha_key = al
+        pos_new = int(pos_count) != self.last_pos_count
+        head_new = int(head_count) != self.last_head_count
+        r = _kernels.filter_step(x, P, np.array(em + ul + al), fl, pos_new, head_new, k,
+                                 self.pos_updates, self.head_updates, self.pos_rejected, self.head_rejected,
+                                 self.pos_consec, self.head_consec, self.reacquired, *self._innov_l,
+                                 self.nis_pos, self.nis_head, self._buf, self._widx, self._Phi, self._Qf, Ts,
+                                 *self._kconst)
+        if not r[2]:
+            raise FloatingPointError("filter state became non-finite; step refused, state kept")
+        # commit
+        (self.x, self.P, _, self.pos_updates, self.head_updates, self.pos_rejected, self.head_rejected,
+         self.pos_consec, self.head_consec, self.reacquired, i0, i1, i2, self.nis_pos, self.nis_head,
+         self.nis, self.nis_dof) = r
+        self._innov_l = [i0, i1, i2]
+        if fl is not self.failed:
+            self.failed, self._failed_l = fl, fll
+        self.last_pos_count, self.last_head_count = int(pos_count), int(head_count)
+
+    def __setstate__(self, state):
+        """Unpickling and deepcopy: a state saved where the kernels were compiled may be restored
+        where they are not (numba missing or DPCOSIM_JIT=0): it then takes the interpreted path."""
+        self.__dict__.update(state)
+        self._jit = bool(state.get("_jit", False)) and _jit_enabled()
 
     # -- views ---------------------------------------------------------------
     @property
