@@ -42,6 +42,7 @@ ALPHA = [0.3, -1.2, 2.0]
 def _pair(params=None):
     """(compiled path, interpreted path) from the same construction."""
     a = MrEkf(params)
+    E._load_kernels()
     a._jit = True  # the kernels: compiled, or their plain-Python source under DPCOSIM_JIT=0
     b = copy.deepcopy(a)
     b._jit = False
@@ -141,6 +142,7 @@ def test_kernel_constants_are_the_reference_constants():
 def test_compiled_step_follows_the_interpreted_one_along_case1(case1_capture):
     """Every filter step of Case 1's closed loop (600 steps), from the captured initial filter."""
     a = copy.deepcopy(case1_capture["model"])
+    E._load_kernels()
     a._jit = True
     b = copy.deepcopy(a)
     b._jit = False

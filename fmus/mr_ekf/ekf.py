@@ -47,9 +47,13 @@ from ..common.errors import InputError, ParameterError
 from ..common.jit import enabled as _jit_enabled
 from ..common.geometry import drot, rot, thruster_matrix, thruster_rows, wrap_angle
 from ..common.vessel import VesselParams
-from . import kernels as _kernels
 
 DOFS = ("n", "e", "psi")
+#: the compiled kernels (kernels.py), imported by the first filter on the compiled path, not at
+#: this module's import: imported while a C host's pythonfmu runs the FMU's slave script, their
+#: dispatchers crash that host at exit (measured, tests/test_conformance_c_host.py); imported later
+#: they do not
+_kernels = None
 TWO_PI = 2.0 * math.pi
 
 # ---------------------------------------------------------------------------
@@ -86,6 +90,14 @@ GATE_HEAD_DEFAULT = 19.511420964666268
 #: consecutive refusals after which a sensor is re-acquired (gate lock-out recovery):
 #: 10 samples = 2 s of position at 5 Hz, 1 s of heading at 10 Hz
 GATE_REACQUIRE_DEFAULT = 10
+
+
+def _load_kernels() -> None:
+    global _kernels
+    if _kernels is None:
+        from . import kernels
+
+        _kernels = kernels
 
 
 # ---------------------------------------------------------------------------
@@ -418,6 +430,8 @@ class MrEkf:
         self._set_wave(self.omega0, self.lam, self.sigma)
         #: the path of step(), chosen once: the compiled kernels (kernels.py) when numba is usable
         self._jit = _jit_enabled()
+        if self._jit:
+            _load_kernels()
         # constant arguments of kernels.filter_step (contiguous float arrays, see its slots)
         thr = np.array([self._f_max_l, self._th_x_l, self._th_y_l, self._alpha0_l,
                         [1.0 if z else 0.0 for z in self._az_l]])
@@ -978,15 +992,17 @@ class MrEkf:
             self._alpha_key = al
         pos_new = int(pos_count) != self.last_pos_count
         head_new = int(head_count) != self.last_head_count
-        r = _kernels.filter_step(x, P, np.array(em + ul + al), fl, pos_new, head_new, k,
+        xn, Pn = np.empty(self.n), np.empty((self.n, self.n))
+        r = _kernels.filter_step(x, P, xn, Pn, np.array(em + ul + al), fl, pos_new, head_new, k,
                                  self.pos_updates, self.head_updates, self.pos_rejected, self.head_rejected,
                                  self.pos_consec, self.head_consec, self.reacquired, *self._innov_l,
                                  self.nis_pos, self.nis_head, self._buf, self._widx, self._Phi, self._Qf, Ts,
                                  *self._kconst)
-        if not r[2]:
+        if not r[0]:
             raise FloatingPointError("filter state became non-finite; step refused, state kept")
         # commit
-        (self.x, self.P, _, self.pos_updates, self.head_updates, self.pos_rejected, self.head_rejected,
+        self.x, self.P = xn, Pn
+        (_, self.pos_updates, self.head_updates, self.pos_rejected, self.head_rejected,
          self.pos_consec, self.head_consec, self.reacquired, i0, i1, i2, self.nis_pos, self.nis_head,
          self.nis, self.nis_dof) = r
         self._innov_l = [i0, i1, i2]
@@ -999,6 +1015,8 @@ class MrEkf:
         where they are not (numba missing or DPCOSIM_JIT=0): it then takes the interpreted path."""
         self.__dict__.update(state)
         self._jit = bool(state.get("_jit", False)) and _jit_enabled()
+        if self._jit:
+            _load_kernels()
 
     # -- views ---------------------------------------------------------------
     @property

@@ -410,7 +410,7 @@ def update(x, P, em, pos_new, head_new, par, reacquire, cnt, fst):
 # The step (.ekf.MrEkf.step after its input checks)
 # ---------------------------------------------------------------------------
 @njit
-def filter_step(x, P, inp, failed, pos_new, head_new, k,
+def filter_step(x, P, x_out, P_out, inp, failed, pos_new, head_new, k,
                 pos_updates, head_updates, pos_rejected, head_rejected, pos_consec, head_consec, reacquired,
                 innov0, innov1, innov2, nis_pos, nis_head,
                 buf, widx, Phi, Qf, dt, par, reacquire, thr, Minv, D):
@@ -420,9 +420,11 @@ def filter_step(x, P, inp, failed, pos_new, head_new, k,
     failed: bool per thruster, already applied to x and P; then the gate's counters and
     statistics before the step (the MrEkf attributes of the same names).
 
-    Returns (x+, P+, finite, the seven counters, the innovation (3), nis_pos, nis_head, nis,
-    nis_dof) in the order of the arguments; x, P are not modified, the scratch buf[1:] (the
-    Van Loan template's state entries), Phi and Qf are."""
+    x+ and P+ are written into x_out and P_out, arrays of the caller (numpy's memory: an array
+    allocated by numba's runtime and kept by the model would be freed after numba at the exit
+    of a C host, which crashes it). Returns (finite, the seven counters, the innovation (3),
+    nis_pos, nis_head, nis, nis_dof) in the order of the arguments; x, P are not modified, the
+    scratch buf[1:] (the Van Loan template's state entries), Phi and Qf are."""
     nt = failed.shape[0]
     cnt = np.array([pos_updates, head_updates, pos_rejected, head_rejected, pos_consec, head_consec, reacquired])
     fst = np.array([innov0, innov1, innov2, nis_pos, nis_head])
@@ -441,14 +443,14 @@ def filter_step(x, P, inp, failed, pos_new, head_new, k,
     for _ in range(k):
         x, P = predict(x, P, uu, T, MT, Minv, D, dt, W, W2, W3, widx, Phi, Qf)
     n = x.shape[0]
-    Ps = np.empty((n, n))
     tot = 0.0
     for i in range(n):
+        x_out[i] = x[i]
         tot += x[i]
     for i in range(n):
         for j in range(n):
             v = (P[i, j] + P[j, i]) * 0.5
-            Ps[i, j] = v
+            P_out[i, j] = v
             tot += v
-    return (x, Ps, math.isfinite(tot), cnt[0], cnt[1], cnt[2], cnt[3], cnt[4], cnt[5], cnt[6],
+    return (math.isfinite(tot), cnt[0], cnt[1], cnt[2], cnt[3], cnt[4], cnt[5], cnt[6],
             fst[0], fst[1], fst[2], fst[3], fst[4], nis, nis_dof)
