@@ -37,6 +37,7 @@ Environment:
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from pathlib import Path
@@ -128,6 +129,14 @@ def cache_root() -> Path | None:
 
 
 def _file_digest(path: str) -> str:
+    """SHA-256 of a kernel file and of this module, once per file version (every kernel of
+    a file asks for it when it is decorated)."""
+    st = os.stat(path)
+    return _digest(path, st.st_mtime_ns, st.st_size)
+
+
+@functools.cache
+def _digest(path: str, mtime_ns: int, size: int) -> str:
     h = hashlib.sha256()
     h.update(Path(path).read_bytes())
     h.update(Path(__file__).read_bytes())  # this module's rules are part of every kernel
