@@ -108,6 +108,7 @@ __all__ = ["BreakdownTimer"]
 # ---------------------------------------------------------------------------
 # One measured run (used by ``python -m master.bench``, each in its own process)
 # ---------------------------------------------------------------------------
+import functools as _functools
 import json as _json
 import os as _os
 import subprocess as _subprocess
@@ -317,19 +318,29 @@ def warm_jit_cache_for_valgrind(vg: str, py: str, kind: str, fmu_dir, scenario: 
     name, CPU features); a native run with NUMBA_CPU_NAME / NUMBA_CPU_FEATURES set to what
     numba reports under valgrind fills exactly the entries the counted runs then load.
     Nothing to do when the kernels are interpreted."""
-    import ast
-
     from fmus.common import jit
 
     if not jit.enabled():
         return
+    cpu = _valgrind_cpu(vg, py)
+    if cpu is None:
+        return  # unknown numba internals: the counted runs compile for themselves (slow, still correct)
+    measure_subprocess(kind, fmu_dir, scenario, 1.0, breakdown=False,
+                       env={"NUMBA_CPU_NAME": cpu[0], "NUMBA_CPU_FEATURES": cpu[1]})
+
+
+@_functools.cache
+def _valgrind_cpu(vg: str, py: str) -> tuple[str, str] | None:
+    """(CPU name, features) that numba reports under valgrind; asked once per process (about
+    10 s under valgrind), whichever engines are counted."""
+    import ast
+
     p = _subprocess.run([vg, "-q", "--tool=none", py, "-c", _MAGIC], capture_output=True, text=True, timeout=900)
     try:
         _triple, cpu, features = ast.literal_eval(p.stdout.strip().splitlines()[-1])
     except (ValueError, SyntaxError, IndexError):
-        return  # unknown numba internals: the counted runs compile for themselves (slow, still correct)
-    measure_subprocess(kind, fmu_dir, scenario, 1.0, breakdown=False,
-                       env={"NUMBA_CPU_NAME": cpu, "NUMBA_CPU_FEATURES": features})
+        return None
+    return cpu, features
 
 
 def count_instructions(kind: str, fmu_dir, scenario: str = "case1", span: tuple[float, float] = (10.0, 30.0),
