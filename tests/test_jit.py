@@ -147,3 +147,53 @@ def test_a_host_that_is_not_python_keeps_the_kernels_interpreted(tmp_path):
                        timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[0] == "True"
+
+
+COPY_THEN_REPO = textwrap.dedent('''
+    import importlib, json, shutil, sys
+    import numpy as np
+    copy, repo = sys.argv[1], sys.argv[2]
+    # an FMU's copy of the package, as a host unpacks it, imported first: its jit module
+    # installs the process's cache locator
+    sys.path.insert(0, copy)
+    import fmu_copy.demo_kernel as k1
+    v1 = k1.sum_sq(np.arange(3.0))
+    shutil.rmtree(copy)  # the host frees the FMU and deletes the unpacked folder
+    # later in the same process: another copy of the kernels (here the checkout's own)
+    sys.path.insert(0, repo)
+    sys.path.insert(0, sys.argv[3])
+    import demo_kernel as k2
+    print(json.dumps({"v1": v1, "v2": k2.sum_sq(np.arange(4.0)),
+                      "misses": sum(k2.sum_sq.stats.cache_misses.values()),
+                      "hits": sum(k2.sum_sq.stats.cache_hits.values())}))
+''')
+
+
+@needs_numba
+def test_a_deleted_copy_of_the_package_does_not_break_later_kernels(tmp_path):
+    """A host runs an FMU (its copy of fmus.common.jit installs numba's cache locator), frees
+    it and deletes the unpacked folder, then loads kernels again in the same process (another
+    FMU, or the in-process engine). Those kernels compile or load as usual: the locator never
+    reads the deleted files again. And the cache key holds: a second process hits."""
+    import shutil
+
+    env = {**os.environ, "PYTHONPATH": "", "DPCOSIM_JIT": "1", "DPCOSIM_JIT_CACHE": str(tmp_path / "cache")}
+    outs = []
+    for run in range(2):
+        copy = tmp_path / f"unpacked{run}"
+        pkg = copy / "fmu_copy"
+        (pkg / "common").mkdir(parents=True)
+        shutil.copy2(REPO / "fmus" / "common" / "jit.py", pkg / "common" / "jit.py")
+        (pkg / "__init__.py").write_text("")
+        (pkg / "common" / "__init__.py").write_text("")
+        (pkg / "demo_kernel.py").write_text(KERNEL.replace("from fmus.common.jit import njit",
+                                                           "from .common.jit import njit"))
+        r = subprocess.run([sys.executable, "-c", COPY_THEN_REPO, str(copy), str(REPO),
+                            str(_kernel_in(tmp_path / "repo_kernel"))], env=env, capture_output=True, text=True,
+                           timeout=300)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert not copy.exists()
+        outs.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    assert outs[0]["v1"] == 5.0 and outs[0]["v2"] == 14.0
+    assert (outs[0]["hits"], outs[0]["misses"]) == (0, 1)
+    assert (outs[1]["hits"], outs[1]["misses"]) == (1, 0)

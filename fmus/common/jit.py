@@ -44,8 +44,24 @@ from pathlib import Path
 
 _ENV = "DPCOSIM_JIT"
 _ENV_CACHE = "DPCOSIM_JIT_CACHE"
-#: set in a kernel module's globals by :func:`njit`: only such modules use the content cache
+#: set in a kernel module's globals by :func:`njit` to :data:`_RULES`: only such modules use the
+#: content cache, and each with the digest of the copy of this module that it imported
 _MARK = "__dpcosim_jit__"
+
+
+def _rules_digest() -> str:
+    """SHA-256 of this module's source, read once at import: this module's rules are part of
+    every kernel's cache key. Read now, not when a kernel is decorated: the first copy of this
+    module imported in a process serves the kernels of every later copy (numba keeps one locator
+    per process), and an FMU's copy may be deleted with its unpacked folder while the process
+    goes on."""
+    try:
+        return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+    except OSError:
+        return "unreadable"
+
+
+_RULES = _rules_digest()
 
 _state: dict = {}  # "numba": the module or None, "error": why it is not used, "cache": folder or None
 
@@ -128,18 +144,19 @@ def cache_root() -> Path | None:
     return _state["cache"]
 
 
-def _file_digest(path: str) -> str:
-    """SHA-256 of a kernel file and of this module, once per file version (every kernel of
-    a file asks for it when it is decorated)."""
+def _file_digest(path: str, rules: str) -> str:
+    """SHA-256 of a kernel file and of the rules digest of the copy of this module it imported
+    (:data:`_RULES`), once per file version (every kernel of a file asks for it when it is
+    decorated)."""
     st = os.stat(path)
-    return _digest(path, st.st_mtime_ns, st.st_size)
+    return _digest(path, st.st_mtime_ns, st.st_size, rules)
 
 
 @functools.cache
-def _digest(path: str, mtime_ns: int, size: int) -> str:
+def _digest(path: str, mtime_ns: int, size: int, rules: str) -> str:
     h = hashlib.sha256()
     h.update(Path(path).read_bytes())
-    h.update(Path(__file__).read_bytes())  # this module's rules are part of every kernel
+    h.update(rules.encode())
     return h.hexdigest()
 
 
@@ -157,7 +174,7 @@ def _install_locator(numba) -> None:
         def __init__(self, py_func, py_file):
             self._py_file = py_file
             self._lineno = py_func.__code__.co_firstlineno
-            self._digest = _file_digest(py_file)
+            self._digest = _file_digest(py_file, str(py_func.__globals__[_MARK]))
             mod = py_func.__module__ or Path(py_file).stem
             self._path = str(cache_root() / f"{mod}-{self._digest[:20]}")
 
@@ -174,10 +191,10 @@ def _install_locator(numba) -> None:
         def from_function(cls, py_func, py_file):
             if not py_func.__globals__.get(_MARK) or cache_root() is None or not os.path.isfile(py_file):
                 return None
-            self = cls(py_func, py_file)
             try:
+                self = cls(py_func, py_file)
                 self.ensure_cache_path()
-            except OSError:
+            except OSError:  # the file went away, or the folder is not writable: no cache for it
                 return None
             return self
 
@@ -195,7 +212,7 @@ def njit(*args, **opts):
         if nb is None:
             f.py_func = f
             return f
-        f.__globals__[_MARK] = True
+        f.__globals__[_MARK] = _RULES
         o = {"cache": cache_root() is not None, **opts}
         return nb.njit(**o)(f)
 
