@@ -259,14 +259,17 @@ def test_unchanged_inputs_are_not_set_again_and_a_manipulated_input_is_restored(
         def start(self, sim, t0):
             sim.get("q", "x_seen"), sim.get("p", "y")  # exposed now: a new output layout resends all inputs
             q = sim._slaves["q"]
-            table = q._set if engine == "fmi" else q._setters
-            real = table["Real"]
+            # FMI: the batched push calls the bound C function (_rset), a single set fmpy's (_set)
+            for table in ((q._set, q._rset) if engine == "fmi" else (q._setters,)):
+                real = table["Real"]
 
-            def counting(*a):
-                calls.append(sim.tick)
-                return real(*a)
+                def counting(*a, real=real):
+                    calls.append(sim.tick)
+                    return real(*a)
 
-            table["Real"] = counting
+                table["Real"] = counting
+            if engine == "fmi":
+                q._bind_lists()
 
         def observe(self, sim, tick, t):
             if tick > 0:

@@ -195,7 +195,6 @@ class _Slave:
         self.instantiated = False
         self.freed = False
         f = self.fmu._functions
-        self._doStep = f["fmi2DoStep"]
         self._set = {"Real": f["fmi2SetReal"], "Integer": f["fmi2SetInteger"], "Boolean": f["fmi2SetBoolean"]}
         self._get = {"Real": f["fmi2GetReal"], "Integer": f["fmi2GetInteger"], "Boolean": f["fmi2GetBoolean"]}
         # connected inputs: per type, names -> index; arrays built in finalize_inputs()
@@ -246,6 +245,7 @@ class _Slave:
         self._out_list = list(self.outputs.items())
         self._pushed: dict[str, bytes] = {}  # type -> the input values last set, see push_inputs
         self._pub_list = [(self.published[t], v[1]) for t, v in self.outputs.items()]
+        self._bind_lists()
 
     def publish(self) -> None:
         """Make the outputs of the last step visible to observers (at the end
@@ -258,6 +258,37 @@ class _Slave:
         if status > fmi2Warning:
             raise SimulationError(self.name, t, f"{what} returned fmi2{STATUS.get(status, status)}", list(self.log))
 
+    def bind_calls(self) -> None:
+        """Bind the per-step calls (fmi2DoStep, the batched fmi2Set/Get) once the instance
+        exists: C function pointers of the FMU's library without argtypes, called with
+        arguments made once as ctypes objects (the instance pointer, the batch sizes, the step's
+        two times). ctypes then converts nothing per call: about 0.4 us less per call than
+        through fmpy's prototypes, of 1.5 us (benchmarks/bench_crossing.py). The same C
+        functions get the same values; fmpy's functions serve every other call."""
+        dll = self.fmu.dll
+
+        def raw(name):
+            f = dll[name]  # a new function pointer: fmpy's own keeps its argtypes
+            f.argtypes = None
+            f.restype = ctypes.c_int
+            return f
+
+        self._comp = ctypes.c_void_p(self.fmu.component)
+        self._rdo = raw("fmi2DoStep")
+        self._rset = {t: raw(f"fmi2Set{t}") for t in _NP}
+        self._rget = {t: raw(f"fmi2Get{t}") for t in _NP}
+        self._t_c, self._h_c, self._no_set_prior = ctypes.c_double(0.0), ctypes.c_double(self.h), ctypes.c_int(1)
+        self._bind_lists()
+
+    def _bind_lists(self) -> None:
+        """Per input/output type: (type, C function, value references, values, pointer, size)."""
+        if getattr(self, "_rdo", None) is None:
+            return  # not instantiated yet: bind_calls binds them
+        self._push_calls = [(typ, self._rset[typ], vr, val, ptr, ctypes.c_size_t(n))
+                            for typ, (vr, val, ptr, n) in self._in_list]
+        self._pull_calls = [(typ, self._rget[typ], vr, ptr, ctypes.c_size_t(n))
+                            for typ, (vr, val, ptr, n) in self._out_list]
+
     def push_inputs(self, t: float) -> None:
         """Set the connected inputs of each type in one fmi2Set call, unless the FMU holds
         exactly these values already: an FMI 2.0 input keeps its last set value (FMI 2.0.4
@@ -265,11 +296,11 @@ class _Slave:
         sent the same values again at every step (the plant gets each thrust command twice).
         Any other setting of this FMU (:meth:`write`) and a new array layout forget what was
         sent, so the next push sets every input."""
-        c = self.fmu.component
-        for typ, (vr, val, ptr, n) in self._in_list:
+        c = self._comp
+        for typ, f, vr, val, ptr, n in self._push_calls:
             if self._holds(typ, val):
                 continue
-            st = self._set[typ](c, vr, n, ptr)
+            st = f(c, vr, n, ptr)
             if st > fmi2Warning:
                 self.check(st, f"fmi2Set{typ}", t)
 
@@ -287,14 +318,16 @@ class _Slave:
         self._pushed.pop(typ, None)
 
     def pull_outputs(self, t: float) -> None:
-        c = self.fmu.component
-        for typ, (vr, val, ptr, n) in self._out_list:
-            st = self._get[typ](c, vr, n, ptr)
+        c = self._comp
+        for typ, f, vr, ptr, n in self._pull_calls:
+            st = f(c, vr, n, ptr)
             if st > fmi2Warning:
                 self.check(st, f"fmi2Get{typ}", t)
 
     def do_step(self, t: float) -> None:
-        st = self._doStep(self.fmu.component, t, self.h, 1)
+        tc = self._t_c
+        tc.value = t
+        st = self._rdo(self._comp, tc, self._h_c, self._no_set_prior)
         if st > fmi2Warning:
             self.check(st, f"fmi2DoStep(t={t:.6g} s, h={self.h:g} s)", t)
         self.steps += 1
@@ -639,6 +672,7 @@ class Execution:
             except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception
                 raise SimulationError(c, t0, f"fmi2Instantiate failed: {e}", list(s.log)) from None
             s.instantiated = True
+            s.bind_calls()
             f = s.fmu._functions
             s.check(f["fmi2SetupExperiment"](s.fmu.component, 0, 0.0, t0, 0, 0.0), "fmi2SetupExperiment", t0)
             s.check(f["fmi2EnterInitializationMode"](s.fmu.component), "fmi2EnterInitializationMode", t0)
