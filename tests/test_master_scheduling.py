@@ -285,3 +285,47 @@ def test_unchanged_inputs_are_not_set_again_and_a_manipulated_input_is_restored(
     # one set per new value (the even ticks); at tick 5 the manipulator's own set, then the
     # transfer's, which restores the connected value
     assert calls == sorted([k for k in range(20) if k % 2 == 0] + [5, 5])
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+@pytest.mark.parametrize("fail", [False, True])
+def test_instantiation_runs_without_the_cyclic_collector_and_the_run_restores_it(probe_dir, monkeypatch, enabled,
+                                                                                 fail):
+    """The FMUs are instantiated with Python's cyclic garbage collector off (start-up speed);
+    the collector is as the caller had it during the loop and after the run, also when
+    instantiation fails."""
+    import gc
+
+    sysd = _chain(probe_dir, "gc_state", {"p": 0.1, "q": 0.05}, [("p", "y", "q", "x")])
+    ex = Execution(sysd)
+    seen = {}
+    orig = Execution._wire_connections
+
+    def wire(self):
+        seen["during"] = gc.isenabled()
+        orig(self)
+        if fail:
+            raise RuntimeError("instantiation failed (test)")
+
+    monkeypatch.setattr(Execution, "_wire_connections", wire)
+
+    class Loop(Observer):
+        def observe(self, sim, tick, t):
+            seen["loop"] = gc.isenabled()
+
+    ex.add_observer(Loop())
+    was = gc.isenabled()
+    (gc.enable if enabled else gc.disable)()
+    try:
+        if fail:
+            with pytest.raises(RuntimeError, match="instantiation failed"):
+                ex.run(10 * DT)
+        else:
+            ex.run(10 * DT)
+        after = gc.isenabled()
+    finally:
+        (gc.enable if was else gc.disable)()
+    assert seen["during"] is False
+    assert after is enabled
+    if not fail:
+        assert seen["loop"] is enabled

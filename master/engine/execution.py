@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import collections
 import ctypes
+import gc
 import math
 import operator
 import shutil
@@ -353,6 +354,27 @@ class _Slave:
         val[0] = _cast(typ, value)
         self._forget_pushed(typ)  # the FMU's inputs may now differ from the last push
         self.check(self._set[typ](self.fmu.component, vr, 1, val), f"fmi2Set{typ}({var}={value!r})", t)
+
+
+class _no_cyclic_gc:
+    """Python's cyclic garbage collector off while the FMUs are instantiated, as it was after.
+
+    Instantiation imports each FMU's packages (numpy, scipy, numba and the models: about a
+    million objects) and builds the models. Each full collection walks every object made so
+    far, and the imports trigger hundreds of collections, two of them full: measured, about
+    0.1-0.2 s of CPU of the 1.3 s start-up of paper Case 1. Nothing here needs cycles freed
+    early; the garbage is collected as usual once the collector is on again (the run loop
+    itself makes no cyclic garbage to speak of). Reference counting frees everything else
+    as always."""
+
+    def __enter__(self):
+        self._was = gc.isenabled()
+        gc.disable()
+
+    def __exit__(self, *exc):
+        if self._was:
+            gc.enable()
+        return False
 
 
 def _defer_signals(restore: dict) -> list:
@@ -748,7 +770,8 @@ class Execution:
         t0 = self.t0
         restore: dict = {}
         try:
-            self._instantiate()
+            with _no_cyclic_gc():
+                self._instantiate()
             order = [self._slaves[c] for c in self.order]
             period = 1
             for s in order:
