@@ -186,25 +186,25 @@ def _child(fmu: Path, kind: str, calls: int) -> None:
 
 
 def count_per_call(fmu: Path, calls: int, valgrind: str) -> dict[str, float]:
-    """kind -> callgrind instructions per call: (I(calls) - I(0)) / calls, fresh processes."""
+    """kind -> callgrind instructions per call: (I(calls) - I(0)) / calls, each in a fresh
+    process (the run without calls, the same for every kind, once)."""
     from master.studies.profile import _callgrind_total
 
     py = os.path.realpath(sys.executable)
-    out = {}
+
+    def total(kind: str, n: int, tmp: str) -> int:
+        cg = Path(tmp) / f"cg_{n}.out"
+        cmd = [valgrind, "--tool=callgrind", f"--callgrind-out-file={cg}", py, "-m",
+               "benchmarks.bench_crossing", "--child", str(fmu), kind, str(n)]
+        p = subprocess.run(cmd, capture_output=True, text=True, cwd=str(ROOT),
+                           env={**os.environ, "PYTHONPATH": str(ROOT)})
+        if p.returncode != 0:
+            raise RuntimeError(f"callgrind run of {kind} x {n} failed:\n{p.stderr[-2000:]}")
+        return _callgrind_total(cg)
+
     with tempfile.TemporaryDirectory(prefix="dpcosim_cgnull_") as tmp:
-        for kind in KINDS:
-            tot = {}
-            for n in (0, calls):
-                cg = Path(tmp) / f"cg_{n}.out"
-                cmd = [valgrind, "--tool=callgrind", f"--callgrind-out-file={cg}", py, "-m",
-                       "benchmarks.bench_crossing", "--child", str(fmu), kind, str(n)]
-                p = subprocess.run(cmd, capture_output=True, text=True, cwd=str(ROOT),
-                                   env={**os.environ, "PYTHONPATH": str(ROOT)})
-                if p.returncode != 0:
-                    raise RuntimeError(f"callgrind run of {kind} x {n} failed:\n{p.stderr[-2000:]}")
-                tot[n] = _callgrind_total(cg)
-            out[kind] = (tot[calls] - tot[0]) / calls
-    return out
+        zero = total("doStep", 0, tmp)
+        return {kind: (total(kind, calls, tmp) - zero) / calls for kind in KINDS}
 
 
 def main(argv=None) -> int:
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
     ap.add_argument("--calls", type=int, default=20000, help="calls per timed batch (default 20000)")
     ap.add_argument("--repeat", type=int, default=5, help="timed batches per kind (default 5)")
     ap.add_argument("--instructions", action="store_true",
-                    help="also count instructions per call under callgrind (about 2 min)")
+                    help="also count instructions per call under callgrind (10 runs, a few minutes)")
     ap.add_argument("--instruction-calls", type=int, default=2000, help="calls per callgrind run (default 2000)")
     a = ap.parse_args(argv)
     import pythonfmu
