@@ -217,7 +217,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5, help="timed batches per kind (default 5)")
     ap.add_argument("--instructions", action="store_true",
                     help="also count instructions per call under callgrind (10 runs, a few minutes)")
-    ap.add_argument("--instruction-calls", type=int, default=2000, help="calls per callgrind run (default 2000)")
+    ap.add_argument("--instruction-calls", type=int, default=50000,
+                    help="calls per callgrind run (default 50000: a process's start-up varies by about 1 M "
+                         "instructions between runs, so many calls make that negligible per call)")
     a = ap.parse_args(argv)
     import pythonfmu
 
