@@ -39,7 +39,7 @@ MODELS = {
 }
 #: other methods an FMU may call per step instead (its model's compiled path): captured too, and
 #: replayed by default when they are what the run called (the record's "method")
-ALSO = {"ctrl": ("step_outputs",)}
+ALSO = {"ctrl": ("step_outputs",), "plant": ("step_inputs",)}
 
 
 def _cls(comp):

@@ -24,6 +24,7 @@ import pytest
 
 from fmus.common.errors import InputError
 from fmus.common.jit import enabled
+from fmus.common.vessel import MAX_THRUSTERS
 from fmus.vessel_plant.model import OUTPUT_NAMES, VesselPlant
 
 RTOL = 1e-12
@@ -68,6 +69,11 @@ def side_by_side(params: dict, n: int, h=0.05, steps=None):
         assert oa[3:5] == ob[3:5]  # sample counts
         assert (a.t, a.j, a.pos.next_k, a.head.next_k, a.pos.count, a.head.count) == \
                (b.t, b.j, b.pos.next_k, b.head.next_k, b.pos.count, b.head.count)
+        published = [(m.t, m.j, m.x, m.pos.next_k, m.pos.count, m.pos.value, m.head.next_k, m.head.count,
+                      m.head.value, m.thr.f, m.thr.alpha) for m in (a, b)]  # read from the state array in b
+        assert [[type(v) for v in (*p, *p[2], *p[5], *p[8], *p[9], *p[10])] for p in published] == \
+               [[type(v) for v in (*published[0], *published[0][2], *published[0][5], *published[0][8],
+                                   *published[0][9], *published[0][10])]] * 2
         outs_a.append(oa)
         outs_b.append(ob)
         xs_a.append(a.x + a.thr.f + a.thr.alpha)
@@ -189,3 +195,55 @@ def test_configurations_the_kernel_leaves_out_run_interpreted(p):
     ref = VesselPlant(p, jit=False)
     for k in range(20):
         assert m.step(0.05, *inputs(k)) == ref.step(0.05, *inputs(k))
+
+
+def fmu_inputs(args):
+    """step()'s arguments after h as the FMU's input list (fmu.py: MAX_THRUSTERS per thruster input)."""
+    tc, ac, fl, pdo, hdo, off, cs, cd = args
+    pad = [0.0] * (MAX_THRUSTERS - len(tc))
+    return [*tc, *pad, *ac, *pad, *fl, *[False] * len(pad), pdo, hdo, off[0], off[1], cs, cd]
+
+
+@pytest.mark.parametrize("jit", [False, True])
+def test_step_inputs_is_step_on_the_fmu_input_list(warm, jit):
+    """VesselPlant.step_inputs (what the FMU calls, its flat input list packed as it is) steps as
+    step() does, on either path, and refuses the same bad inputs with the same message."""
+    if jit and not enabled():
+        pytest.skip("kernels interpreted (DPCOSIM_JIT=0 or numba missing)")
+    p = {"sea.Hs": 0.895, "sea.omega0": 0.925}
+    a, b = VesselPlant(p, jit=jit), VesselPlant(p, jit=jit)
+    assert b.jit == jit
+    for args in schedule(80):
+        assert b.step_inputs(0.05, fmu_inputs(args)) == a.step(0.05, *args)
+        assert (b.t, b.x, b.pos.value, b.head.count, b.thr.alpha) == (a.t, a.x, a.pos.value, a.head.count,
+                                                                      a.thr.alpha)
+    twin = copy.deepcopy(b)
+    for k, bad in ((1, math.nan), (8, math.inf), (22, -0.1), (20, math.nan)):  # thrust, alpha, speed, offset
+        args = fmu_inputs(inputs(3))
+        args[k] = bad
+        with pytest.raises(InputError) as ea:
+            a.step(0.05, *inputs(3)[:0], *(args[0:6], args[6:12], args[12:18], args[18], args[19],
+                                           (args[20], args[21]), args[22], args[23]))
+        with pytest.raises(InputError) as eb:
+            b.step_inputs(0.05, args)
+        assert str(ea.value) == str(eb.value)
+    assert b.step_inputs(0.05, fmu_inputs(inputs(4))) == twin.step_inputs(0.05, fmu_inputs(inputs(4)))
+
+
+@compiled
+def test_a_copied_compiled_model_has_a_pool_of_its_own(warm):
+    """The compiled model's arrays are views of one pool; a deepcopy or unpickled copy makes its
+    views of its own pool again (a copied view is a copy), and stepping one never moves the other."""
+    m = VesselPlant({"sea.Hs": 0.895, "sea.omega0": 0.925})
+    for args in schedule(10):
+        m.step(0.05, *args)
+    for k, make in enumerate((copy.deepcopy, lambda x: pickle.loads(pickle.dumps(x)))):
+        c = make(m)
+        assert type(c) is type(m) and c._jfp is not m._jfp
+        for name in ("_jst", "_jout", "_jwk", "_jmc", "_jiw", "_jhullm"):
+            assert np.shares_memory(getattr(c, name), c._jfp if name not in ("_jiw", "_jhullm") else c._jip), name
+        before = (c.t, c.x, c.pos.value)
+        m.step(0.05, *inputs(11 + k))
+        assert (c.t, c.x, c.pos.value) == before
+        assert c.step(0.05, *inputs(11 + k)) == m.outputs()
+        m = c

@@ -96,8 +96,4 @@ class VesselPlantFmu(FmuAdapter):
         return self.model.outputs()
 
     def step_model(self, t, h, inputs):
-        tc = inputs[0:M]
-        ac = inputs[M:2 * M]
-        fl = inputs[2 * M:3 * M]
-        pdo, hdo, on, oe, cs, cd = inputs[3 * M:3 * M + 6]
-        return self.model.step(h, tc, ac, fl, pdo, hdo, (on, oe), cs, cd)
+        return self.model.step_inputs(h, inputs)  # the inputs in _inputs() order

@@ -8,8 +8,9 @@ order of operations; the model's interpreted code stays the reference
 (tests/test_plant_jit.py compares both step by step). What the kernel does not compute it
 asks for: the harmonic sum matrix of a new offset pattern, a finite-hull window or a
 block of sensor noise is made by the interpreted code (the same doubles), put into the
-kernel's tables by the model, and the step is repeated (the kernel writes only its
-output arrays, never the state it reads).
+kernel's tables by the model, and the step is repeated (step_arrays writes only its
+output arrays, never the state it reads; plant_step makes the new state the current one
+once a step has succeeded).
 
 Covered: wave modes 0 and 1 (point body and finite hull), wave drift (slow or constant),
 current, the nonlinear and the linear model, the ramp (P5), thruster failures (modes 0
@@ -64,9 +65,13 @@ S_HNEXT, S_HCNT, S_HVAL = 12, 13, 14  # heading sensor
 S_ZT, S_ZROT = 15, 16  # time of the held phasors (NaN: none), rotations since exact
 S_F = 17  # thrust (n_thr), then the angles (n_thr)
 
-# ---- inp: h, current speed and direction, position offset, dropouts, then per thruster
-# (L >= n_thr entries each, L = (len(inp) - I_CMD) / 3: the thrusters beyond n_thr are ignored)
-I_H, I_VC, I_BC, I_ON, I_OE, I_PDO, I_HDO, I_CMD = 0, 1, 2, 3, 4, 5, 6, 7  # then thrust, alpha, failed
+# ---- inp: the FMU's inputs in its order (fmu.py), then h: thrust (N), alpha (rad) and failed, L entries
+# each (the thrusters beyond n_thr are ignored), the dropouts, the position offset (m), the current
+# speed (m/s) and direction (rad), the communication step h (s)
+L_THR = 6  # entries per thruster input: fmus.common.vessel.MAX_THRUSTERS (model.py checks it)
+I_CMD = 0  # thrust, then alpha at I_CMD + L_THR, failed at I_CMD + 2 L_THR
+I_PDO, I_HDO, I_ON, I_OE, I_VC, I_BC, I_H = (3 * L_THR + k for k in range(7))
+I_LEN = 3 * L_THR + 7
 
 # ---- wk: work rows of length cap (cap = 2 nodes + 1 stage times)
 W_TIME, W_S, W_EX, W_TX, W_TY, W_TN, W_S0, W_S1, W_S2, W_KXF, W_KYF, W_KNF = range(12)
@@ -80,6 +85,16 @@ W_ROWS = 27
 # ---- iw: the tables' bookkeeping (int64): the request, the first noise block held by noise_p and
 # noise_h (-1: none; they hold whole blocks of rng.BLOCK rows from there), the next sum-matrix slot
 I_REQ, I_PBLK, I_HBLK, I_NEXT_SUM, I_REQ_LAST, I_IW = 0, 1, 2, 3, 4, 5
+
+# ---- the pool: plant_step's two arguments, one float64 and one int64 array holding every array
+# of step_arrays, so that a call unboxes two arrays, not 17 (numba's dispatch costs per array).
+# ip starts with a header of 4 entries per section, float sections F_* then int sections G_*:
+# (offset, shape padded with 1s); the offsets are into fp for F_*, into ip for G_*
+F_PAR, F_THR, F_WAVES, F_ST, F_ST2, F_INP, F_OUT, F_ZC, F_ZN, F_MC, F_WK, F_HK, F_NP, F_NH = range(14)
+N_F = 14
+G_IW, G_MK, G_HM = range(3)
+N_G = 3
+HEADER = 4 * (N_F + N_G)
 
 # ---- thr: thruster parameters, rows x, y, f_max, azimuth, alpha0; then the per-step plan rows
 T_X, T_Y, T_FM, T_AZ, T_A0 = 0, 1, 2, 3, 4
@@ -144,7 +159,7 @@ def thrusters(par, thr, st, st_new, inp, wk, nt):
     """thrusters.py ThrusterBank.plan and evaluate, (T1)-(T3): tau rows W_TX, W_TY, W_TN at the
     nt stage times, thrust and angle (wrapped at commit) at the last one into st_new."""
     n = thr.shape[1]
-    L = (inp.shape[0] - I_CMD) // 3
+    L = L_THR
     t0 = st[S_T]
     tf = par[P_TF]
     for k in range(nt):
@@ -379,14 +394,64 @@ def hull_at(par, waves, hullK, hullm, cbr, sbr, sth):
 
 
 @njit(error_model="numpy")
-def plant_step(par, thr, waves, st, st_new, inp, out, zc, zn, mcache, mkeys, hullK, hullm, noise_p, noise_h,
-               wk, iw):
+def _f1(fp, ip, k):
+    """Float section k of the pool (plant_step) as a 1-d view."""
+    o = ip[4 * k]
+    return fp[o:o + ip[4 * k + 1]]
+
+
+@njit(error_model="numpy")
+def _f2(fp, ip, k):
+    o, a, b = ip[4 * k], ip[4 * k + 1], ip[4 * k + 2]
+    return fp[o:o + a * b].reshape((a, b))
+
+
+@njit(error_model="numpy")
+def _f3(fp, ip, k):
+    o, a, b, c = ip[4 * k], ip[4 * k + 1], ip[4 * k + 2], ip[4 * k + 3]
+    return fp[o:o + a * b * c].reshape((a, b, c))
+
+
+@njit(error_model="numpy")
+def _i1(ip, k):
+    """Int section k (after the N_F float sections) of the pool as a 1-d view."""
+    o = ip[4 * (N_F + k)]
+    return ip[o:o + ip[4 * (N_F + k) + 1]]
+
+
+@njit(error_model="numpy")
+def _i2(ip, k):
+    o, a, b = ip[4 * (N_F + k)], ip[4 * (N_F + k) + 1], ip[4 * (N_F + k) + 2]
+    return ip[o:o + a * b].reshape((a, b))
+
+
+@njit(error_model="numpy")
+def plant_step(fp, ip):
+    """One plant step on the pool: the float sections F_* of fp and the int sections G_* of ip,
+    laid out by ip's header (module doc). The step is step_arrays; the new state (st2, and zn
+    when the harmonic sums are on) becomes the current one (st, zc) only if it succeeded, so a
+    step that fails or asks for something leaves the state as it was. Returns the status."""
+    par, st, st_new, zc, zn = _f1(fp, ip, F_PAR), _f1(fp, ip, F_ST), _f1(fp, ip, F_ST2), _f1(fp, ip, F_ZC), \
+        _f1(fp, ip, F_ZN)
+    status = step_arrays(par, _f2(fp, ip, F_THR), _f2(fp, ip, F_WAVES), st, st_new, _f1(fp, ip, F_INP),
+                         _f1(fp, ip, F_OUT), zc, zn, _f3(fp, ip, F_MC), _i2(ip, G_MK), _f3(fp, ip, F_HK),
+                         _i2(ip, G_HM), _f2(fp, ip, F_NP), _f2(fp, ip, F_NH), _f2(fp, ip, F_WK), _i1(ip, G_IW))
+    if status == OK:
+        st[:] = st_new
+        if par[P_HARM] != 0.0:
+            zc[:] = zn
+    return status
+
+
+@njit(error_model="numpy")
+def step_arrays(par, thr, waves, st, st_new, inp, out, zc, zn, mcache, mkeys, hullK, hullm, noise_p, noise_h,
+                wk, iw):
     """One plant step [t, t + h] (model.py VesselPlant.step) from st into st_new and out (the
     outputs in OUTPUT_NAMES order, the counts as doubles). Returns a status (module doc)."""
     n_thr = thr.shape[1]
     h = inp[I_H]
     vc = inp[I_VC]
-    L = (inp.shape[0] - I_CMD) // 3
+    L = L_THR
     s_tc = s_ac = 0.0  # one finiteness check of the sum, in the order of model.py _check_inputs
     for i in range(n_thr):
         s_tc += inp[I_CMD + i]

@@ -49,8 +49,10 @@ Compiled path (kernels.py, when fmus.common.jit compiles kernels): the same step
 compiled call on preallocated arrays, chosen once at construction (``jit``) for the
 configurations it covers (wave modes 0 and 1, no bias, no wind); the others, and every
 host without numba, run the interpreted step below, which stays the reference. In the
-compiled path the state lives in arrays (``_jst``); t, j, x, the thrusters' f and alpha and
-the sensors' value, count and next_k are published from them after each step.
+compiled path every array of the kernel is a section of one float64 and one int64 array (the
+pool, kernels.py plant_step), the state included: t, j, x, the thrusters' f and alpha and the
+sensors' value, count and next_k are read from it when asked for (CompiledVesselPlant), not
+published after each step. The FMU hands its input list to ``step_inputs`` as it is.
 """
 from __future__ import annotations
 
@@ -92,7 +94,22 @@ OUTPUT_NAMES: list[str] = (
 JIT_NODES = 4
 #: offset patterns of the harmonic sums the compiled path keeps (HarmonicWaves.sum_matrix)
 JIT_SUM_SLOTS = 4
-_PACK: dict = {}  # thruster input length -> struct pack_into of the compiled path's input array
+#: the pool's sections (kernels.py F_* and G_* order) and their dimensions
+_J_FLOAT = ("par", "thr", "waves", "st", "st2", "inp", "out", "zc", "zn", "mc", "wk", "hullK", "noise_p", "noise_h")
+_J_INT = ("iw", "mk", "hullm")
+_J_NDIM = {"par": 1, "thr": 2, "waves": 2, "st": 1, "st2": 1, "inp": 1, "out": 1, "zc": 1, "zn": 1, "mc": 3,
+           "wk": 2, "hullK": 3, "noise_p": 2, "noise_h": 2, "iw": 1, "mk": 2, "hullm": 2}
+_J_VIEWS = frozenset(["_j" + k for k in _J_NDIM] + ["_jin_at"])
+_PACK_INP = struct.Struct(f"{_k.I_LEN}d").pack_into  # the inputs into the pool's section inp
+if _k.L_THR != MAX_THRUSTERS or _k.N_F != len(_J_FLOAT) or _k.N_G != len(_J_INT):
+    raise ImportError("fmus/vessel_plant/kernels.py does not match model.py (L_THR, the pool's sections)")
+
+
+def _split_inputs(inputs):
+    """The FMU's input list (step_inputs) as step's arguments after h."""
+    M = MAX_THRUSTERS
+    pdo, hdo, on, oe, cs, cd = inputs[3 * M:3 * M + 6]
+    return inputs[0:M], inputs[M:2 * M], inputs[2 * M:3 * M], pdo, hdo, (on, oe), cs, cd
 
 
 class VesselPlant:
@@ -197,6 +214,7 @@ class VesselPlant:
         self.jit = bool(jit) and self.jit_covers() and _jit_enabled()
         if self.jit:
             self._jit_setup()
+            self._jit_state_views()
 
     # ------------------------------------------------------------ compiled path (kernels.py)
     def jit_covers(self) -> bool:
@@ -244,26 +262,91 @@ class VesselPlant:
         st[K.S_ZT], st[K.S_ZROT] = math.nan, 0.0  # no phasors held yet
         st[K.S_F:K.S_F + n_thr] = thr.f
         st[K.S_F + n_thr:] = thr.alpha
-        self._jpar, self._jthr, self._jwaves = par, tp, waves
-        self._jst, self._jst2 = st, st.copy()
-        self._jinp: dict = {}  # thruster input length -> the kernel's input array, see _step_jit
-        self._jout = np.zeros(len(OUTPUT_NAMES))
-        self._jzc, self._jzn = np.zeros(2 * n), np.zeros(2 * n)
-        self._jhullK = np.zeros((HULL_WINDOWS, rows, n))  # windows of HullInterpolant.coefficients
-        self._jhullm = np.full((HULL_WINDOWS, 2), -1, dtype=np.int64)  # their (m, q); q = -1: empty slot
-        self._jnoise_p, self._jnoise_h = np.zeros((_rng.BLOCK, 2)), np.zeros((_rng.BLOCK, 1))
-        self._jiw = np.zeros(K.I_IW, dtype=np.int64)
-        self._jiw[K.I_PBLK] = self._jiw[K.I_HBLK] = -1
+        iw = np.zeros(K.I_IW, dtype=np.int64)
+        iw[K.I_PBLK] = iw[K.I_HBLK] = -1
+        q = 2 * JIT_NODES + 1
+        self._jit_pack({
+            "par": par, "thr": tp, "waves": waves, "st": st, "st2": st.copy(), "inp": np.zeros(K.I_LEN),
+            "out": np.zeros(len(OUTPUT_NAMES)), "zc": np.zeros(2 * n), "zn": np.zeros(2 * n),
+            "mc": np.zeros((JIT_SUM_SLOTS, 3 * q + 1, 2 * n)), "wk": np.zeros((K.W_ROWS, q)),
+            "hullK": np.zeros((HULL_WINDOWS, rows, n)),  # windows of HullInterpolant.coefficients
+            "noise_p": np.zeros((_rng.BLOCK, 2)), "noise_h": np.zeros((_rng.BLOCK, 1)),
+            "iw": iw, "mk": np.zeros((JIT_SUM_SLOTS, q + 1), dtype=np.int64),
+            "hullm": np.full((HULL_WINDOWS, 2), -1, dtype=np.int64),  # their (m, q); q = -1: empty slot
+        })
         self._jhull_next = 0  # the hull window replaced next when the table is full
-        self._jit_alloc(JIT_NODES)
+
+    def _jit_pack(self, arrays: dict) -> None:
+        """Lay the kernel's arrays (``arrays``: section name -> array, _J_FLOAT and _J_INT) out in
+        the pool, one float64 and one int64 array (kernels.py plant_step), and make the views."""
+        K = _k
+        fsize = sum(arrays[k].size for k in _J_FLOAT)
+        fp = np.empty(fsize)
+        ip = np.zeros(K.HEADER + sum(arrays[k].size for k in _J_INT), dtype=np.int64)
+        fo, io = 0, K.HEADER
+        for k, name in enumerate(_J_FLOAT + _J_INT):
+            a = arrays[name]
+            o = fo if k < K.N_F else io
+            ip[4 * k:4 * k + 4] = (o, *a.shape, *(1,) * (3 - a.ndim))
+            if k < K.N_F:
+                fp[o:o + a.size] = a.ravel()
+                fo += a.size
+            else:
+                ip[o:o + a.size] = a.ravel()
+                io += a.size
+        self._jfp, self._jip = fp, ip
+        self._jit_views()
+
+    def _jit_views(self) -> None:
+        """The model's views of the pool's sections (attributes _j<section>); made again after
+        a copy or an unpickling (__setstate__), since a copied view is no longer a view."""
+        fp, ip = self._jfp, self._jip
+        for k, name in enumerate(_J_FLOAT + _J_INT):
+            o, a, b, c = ip[4 * k:4 * k + 4].tolist()
+            src = fp if k < _k.N_F else ip
+            shape = (a, b, c)[:_J_NDIM[name]]
+            setattr(self, "_j" + name, src[o:o + a * b * c].reshape(shape))
+        self._jin_at = 8 * int(ip[4 * _k.F_INP])  # byte offset of the inputs in fp (struct.pack_into)
+
+    def _jit_state_views(self) -> None:
+        """From here on t, j, x, the sensors' next_k, count and value and the thrusters' f and
+        alpha are read from (and written to) the kernel's state array: the classes below, the
+        same values and types as the interpreted path's attributes, made when they are read."""
+        for name in ("t", "j", "x"):
+            del self.__dict__[name]
+        self.__class__ = CompiledVesselPlant
+        for sensor, at, width in ((self.pos, _k.S_PNEXT, 2), (self.head, _k.S_HNEXT, 1)):
+            for name in ("next_k", "count", "value"):
+                del sensor.__dict__[name]
+            sensor.__class__ = _SensorState
+            sensor._plant, sensor._at, sensor._width = self, at, width
+        for name in ("f", "alpha"):
+            del self.thr.__dict__[name]
+        self.thr.__class__ = _ThrusterState
+        self.thr._plant = self
+
+    def _jit_arrays(self) -> dict:
+        return {name: getattr(self, "_j" + name) for name in _J_FLOAT + _J_INT}
+
+    def __getstate__(self):
+        """The state without the views of the pool (deepcopy and pickle: the FMU state)."""
+        d = self.__dict__
+        if "_jfp" not in d:
+            return d
+        return {k: v for k, v in d.items() if k not in _J_VIEWS}
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        if "_jfp" in d:
+            self._jit_views()
 
     def _jit_alloc(self, nodes: int) -> None:
         """Work arrays for up to ``nodes`` nodes per step; the sum-matrix table emptied."""
         q = 2 * nodes + 1
         n = self._jwaves.shape[1]
-        self._jwk = np.zeros((_k.W_ROWS, q))
-        self._jmc = np.zeros((JIT_SUM_SLOTS, 3 * q + 1, 2 * n))
-        self._jmk = np.zeros((JIT_SUM_SLOTS, q + 1), dtype=np.int64)
+        self._jit_pack({**self._jit_arrays(), "wk": np.zeros((_k.W_ROWS, q)),
+                        "mc": np.zeros((JIT_SUM_SLOTS, 3 * q + 1, 2 * n)),
+                        "mk": np.zeros((JIT_SUM_SLOTS, q + 1), dtype=np.int64)})
 
     def _jit_supply(self, status: int, h, args, windows: int) -> None:
         """What the kernel asked for (kernels.py statuses), or the step's error. ``windows``: how
@@ -287,8 +370,9 @@ class VesselPlant:
             if free.size:
                 slot = int(free[0])
             elif windows >= slots:  # every window held may be needed by this step
-                self._jhullK = np.concatenate((self._jhullK, np.zeros_like(self._jhullK)))
-                self._jhullm = np.concatenate((self._jhullm, np.full_like(self._jhullm, -1)))
+                self._jit_pack({**self._jit_arrays(),
+                                "hullK": np.concatenate((self._jhullK, np.zeros_like(self._jhullK))),
+                                "hullm": np.concatenate((self._jhullm, np.full_like(self._jhullm, -1)))})
                 slot = slots
             else:  # first in, first out
                 slot = self._jhull_next % slots
@@ -299,18 +383,20 @@ class VesselPlant:
             sensor, which = (self.pos, K.I_PBLK) if status == K.NEED_POS_NOISE else (self.head, K.I_HBLK)
             b0, b1 = req // _rng.BLOCK, int(iw[K.I_REQ_LAST]) // _rng.BLOCK
             rows = np.concatenate([sensor.noise.block(b) for b in range(b0, b1 + 1)])
-            if status == K.NEED_POS_NOISE:
-                self._jnoise_p = rows
+            name = "noise_p" if status == K.NEED_POS_NOISE else "noise_h"
+            held = getattr(self, "_j" + name)
+            if held.shape == rows.shape:
+                held[...] = rows
             else:
-                self._jnoise_h = rows
-            iw[which] = b0
+                self._jit_pack({**self._jit_arrays(), name: rows})
+            self._jiw[which] = b0
         elif status == K.GROW:
             self._jit_alloc(2 * ((self._jwk.shape[1] - 1) // 2))
         elif status == K.BAD_INPUT:
             self._check_inputs(h, *args)
             raise InputError("non-finite input (sum overflows): inputs must be finite")
         elif status == K.NON_FINITE:
-            raise FloatingPointError(f"state became non-finite at t = {self.t + h:g} s: "
+            raise FloatingPointError(f"state became non-finite at t = {self._jst[_k.S_T] + h:g} s: "
                                      f"{self._jst2[_k.S_X:_k.S_X + 6].tolist()}")
         else:
             raise RuntimeError(f"plant kernel: unknown status {status}")
@@ -318,49 +404,51 @@ class VesselPlant:
     def _step_jit(self, h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset, current_speed,
                   current_dir) -> list:
         """VesselPlant.step by kernels.plant_step (same inputs, outputs and errors)."""
-        n = self.n_thr
-        L = len(thrust_cmd)
-        if L < n or len(alpha_cmd) != L or len(failed) != L:  # padded to n_thr (more are ignored)
-            pad = (0.0,) * n
-            thrust_cmd, alpha_cmd, failed = (*thrust_cmd, *pad)[:n], (*alpha_cmd, *pad)[:n], (*failed, *pad)[:n]
-            L = n
-        inp = self._jinp.get(L)
-        if inp is None:  # the input array of this length (kernels.py, inp)
-            inp = self._jinp[L] = np.zeros(_k.I_CMD + 3 * L)
-        pack = _PACK.get(L)
-        if pack is None:
-            pack = _PACK[L] = struct.Struct(f"{_k.I_CMD + 3 * L}d").pack_into
+        L = _k.L_THR
+        if len(thrust_cmd) != L or len(alpha_cmd) != L or len(failed) != L:  # to L entries (the extra ignored)
+            pad = (0.0,) * L
+            thrust_cmd, alpha_cmd, failed = (*thrust_cmd, *pad)[:L], (*alpha_cmd, *pad)[:L], (*failed, *pad)[:L]
         try:
-            pack(inp, 0, h, current_speed, current_dir, pos_offset[0], pos_offset[1], pos_dropout, head_dropout,
-                 *thrust_cmd, *alpha_cmd, *failed)
+            _PACK_INP(self._jfp, self._jin_at, *thrust_cmd, *alpha_cmd, *failed, pos_dropout, head_dropout,
+                      pos_offset[0], pos_offset[1], current_speed, current_dir, h)
         except (TypeError, ValueError, struct.error):
             self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
             raise
-        st, stn, zc, zn = self._jst, self._jst2, self._jzc, self._jzn
-        step = _k.plant_step
+        return self._run_jit(h, (thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir))
+
+    def _run_jit(self, h, args, flat: bool = False) -> list:
+        """The kernel on the inputs packed in the pool, until it has what it needs; the outputs. ``args``: the inputs as _check_inputs takes them, or
+        (``flat``) the FMU's input list, split only if the kernel refuses it."""
+        step, fp, ip = _k.plant_step, self._jfp, self._jip
         windows = 0
         while True:
-            status = step(self._jpar, self._jthr, self._jwaves, st, stn, inp, self._jout, zc, zn, self._jmc,
-                          self._jmk, self._jhullK, self._jhullm, self._jnoise_p, self._jnoise_h, self._jwk, self._jiw)
+            status = step(fp, ip)
             if not status:
                 break
-            self._jit_supply(status, h, (thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir),
-                             windows)
+            if status == _k.BAD_INPUT and flat:
+                tc, ac, fl, _, _, off, cs, cd = _split_inputs(args)
+                args = (tc, ac, fl, off, cs, cd)
+            self._jit_supply(status, h, args, windows)
             windows += status == _k.NEED_WINDOW
-        # ---- commit: the new state becomes the current one, and is published
-        self._jst, self._jst2 = stn, st
-        if self.harm is not None:  # new phasors (kernels.wave_sums)
-            self._jzc, self._jzn = zn, zc
-        v = stn.tolist()
-        self.t, self.j, self.x = v[0], int(v[1]), v[2:8]
-        pos, head, thr = self.pos, self.head, self.thr
-        pos.next_k, pos.count, pos.value = int(v[8]), int(v[9]), v[10:12]
-        head.next_k, head.count, head.value = int(v[12]), int(v[13]), v[14:15]
-        thr.f, thr.alpha = v[17:17 + n], v[17 + n:]
-        out = self._jout.tolist()
-        out[3], out[4] = pos.count, head.count
+            fp, ip = self._jfp, self._jip  # a grown table is a new pool
+        out = self._jout.tolist()  # the state stays in the pool (CompiledVesselPlant)
+        out[3], out[4] = int(out[3]), int(out[4])
         self._out = out
         return out
+
+    def step_inputs(self, h: float, inputs) -> list:
+        """step() on the FMU's input list (fmu.py: thrust_cmd, alpha_cmd and thruster_failed with
+        MAX_THRUSTERS entries each, pos.dropout, head.dropout, pos.offset.n, pos.offset.e,
+        current.speed, current.dir): the compiled path packs it as it is."""
+        if not self.jit:
+            return self._step_interp(h, *_split_inputs(inputs))
+        try:
+            _PACK_INP(self._jfp, self._jin_at, *inputs, h)
+        except (TypeError, ValueError, struct.error):
+            tc, ac, fl, _, _, off, cs, cd = _split_inputs(inputs)
+            self._check_inputs(h, tc, ac, fl, off, cs, cd)
+            raise
+        return self._run_jit(h, inputs, True)
 
     # ------------------------------------------------------------ helpers
     def harm_sums(self, times):
@@ -576,6 +664,12 @@ class VesselPlant:
         if self.jit:
             return self._step_jit(h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset,
                                   current_speed, current_dir)
+        return self._step_interp(h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset,
+                                 current_speed, current_dir)
+
+    def _step_interp(self, h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset, current_speed,
+                     current_dir) -> list:
+        """The interpreted step (the reference)."""
         tc_, ac_, fl_ = self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
         pos_offset = (float(pos_offset[0]), float(pos_offset[1]))  # so that every output is a Python float
         dt = self.dt
@@ -734,3 +828,82 @@ class VesselPlant:
         self._out = self._outputs(self.t, xe, wf_end, [row[-1] for row in sums] if sums is not None else None,
                                   b_end, (TX[-1], TY[-1], TN[-1]), QW[-1] if QW is not None else None)
         return self._out
+
+
+class CompiledVesselPlant(VesselPlant):
+    """A VesselPlant on the compiled path (``VesselPlant.jit``; the class is set at construction):
+    t, j and x are the kernel's state array (kernels.py S_T, S_J, S_X), read and written there,
+    so that a step does not publish them. The interpreted path keeps plain attributes."""
+
+    @property
+    def t(self) -> float:  # s
+        return float(self._jst[_k.S_T])
+
+    @t.setter
+    def t(self, value):
+        self._jst[_k.S_T] = value
+
+    @property
+    def j(self) -> int:
+        return int(self._jst[_k.S_J])
+
+    @j.setter
+    def j(self, value):
+        self._jst[_k.S_J] = value
+
+    @property
+    def x(self) -> list:  # m, m, rad, m/s, m/s, rad/s
+        return self._jst[_k.S_X:_k.S_X + 6].tolist()
+
+    @x.setter
+    def x(self, value):
+        self._jst[_k.S_X:_k.S_X + 6] = value
+
+
+class _SensorState(Sensor):
+    """A Sensor of a CompiledVesselPlant: next_k, count and value in the kernel's state array
+    (from _at: next k, count, then _width values)."""
+
+    @property
+    def next_k(self) -> int:
+        return int(self._plant._jst[self._at])
+
+    @next_k.setter
+    def next_k(self, value):
+        self._plant._jst[self._at] = value
+
+    @property
+    def count(self) -> int:
+        return int(self._plant._jst[self._at + 1])
+
+    @count.setter
+    def count(self, value):
+        self._plant._jst[self._at + 1] = value
+
+    @property
+    def value(self) -> list:
+        return self._plant._jst[self._at + 2:self._at + 2 + self._width].tolist()
+
+    @value.setter
+    def value(self, v):
+        self._plant._jst[self._at + 2:self._at + 2 + self._width] = v
+
+
+class _ThrusterState(ThrusterBank):
+    """The ThrusterBank of a CompiledVesselPlant: f (N) and alpha (rad) in the kernel's state array."""
+
+    @property
+    def f(self) -> list:
+        return self._plant._jst[_k.S_F:_k.S_F + self.n].tolist()
+
+    @f.setter
+    def f(self, value):
+        self._plant._jst[_k.S_F:_k.S_F + self.n] = value
+
+    @property
+    def alpha(self) -> list:
+        return self._plant._jst[_k.S_F + self.n:_k.S_F + 2 * self.n].tolist()
+
+    @alpha.setter
+    def alpha(self, value):
+        self._plant._jst[_k.S_F + self.n:_k.S_F + 2 * self.n] = value
