@@ -101,6 +101,7 @@ _J_NDIM = {"par": 1, "thr": 2, "waves": 2, "st": 1, "st2": 1, "inp": 1, "out": 1
            "wk": 2, "hullK": 3, "noise_p": 2, "noise_h": 2, "iw": 1, "mk": 2, "hullm": 2}
 _J_VIEWS = frozenset(["_j" + k for k in _J_NDIM] + ["_jin_at"])
 _PACK_INP = struct.Struct(f"{_k.I_LEN}d").pack_into  # the inputs into the pool's section inp
+_plant_step = _k.plant_step
 if _k.L_THR != MAX_THRUSTERS or _k.N_F != len(_J_FLOAT) or _k.N_G != len(_J_INT):
     raise ImportError("fmus/vessel_plant/kernels.py does not match model.py (L_THR, the pool's sections)")
 
@@ -414,27 +415,26 @@ class VesselPlant:
         except (TypeError, ValueError, struct.error):
             self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
             raise
-        return self._run_jit(h, (thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir))
+        status = _plant_step(self._jfp, self._jip)
+        if status:
+            self._run_jit(status, h, (thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir))
+        out = self._jout.tolist()  # the state stays in the pool (CompiledVesselPlant)
+        out[3], out[4] = int(out[3]), int(out[4])
+        self._out = out
+        return out
 
-    def _run_jit(self, h, args, flat: bool = False) -> list:
-        """The kernel on the inputs packed in the pool, until it has what it needs; the outputs. ``args``: the inputs as _check_inputs takes them, or
-        (``flat``) the FMU's input list, split only if the kernel refuses it."""
-        step, fp, ip = _k.plant_step, self._jfp, self._jip
+    def _run_jit(self, status: int, h, args, flat: bool = False) -> None:
+        """After the kernel returned ``status`` (not OK): supply what it asks for and call it
+        again, until it succeeds. ``args``: the inputs as _check_inputs takes them, or (``flat``)
+        the FMU's input list, split only if the kernel refuses it."""
         windows = 0
-        while True:
-            status = step(fp, ip)
-            if not status:
-                break
+        while status:
             if status == _k.BAD_INPUT and flat:
                 tc, ac, fl, _, _, off, cs, cd = _split_inputs(args)
                 args = (tc, ac, fl, off, cs, cd)
             self._jit_supply(status, h, args, windows)
             windows += status == _k.NEED_WINDOW
-            fp, ip = self._jfp, self._jip  # a grown table is a new pool
-        out = self._jout.tolist()  # the state stays in the pool (CompiledVesselPlant)
-        out[3], out[4] = int(out[3]), int(out[4])
-        self._out = out
-        return out
+            status = _plant_step(self._jfp, self._jip)  # a grown table is a new pool
 
     def step_inputs(self, h: float, inputs) -> list:
         """step() on the FMU's input list (fmu.py: thrust_cmd, alpha_cmd and thruster_failed with
@@ -442,13 +442,20 @@ class VesselPlant:
         current.speed, current.dir): the compiled path packs it as it is."""
         if not self.jit:
             return self._step_interp(h, *_split_inputs(inputs))
+        fp = self._jfp
         try:
-            _PACK_INP(self._jfp, self._jin_at, *inputs, h)
+            _PACK_INP(fp, self._jin_at, *inputs, h)
         except (TypeError, ValueError, struct.error):
             tc, ac, fl, _, _, off, cs, cd = _split_inputs(inputs)
             self._check_inputs(h, tc, ac, fl, off, cs, cd)
             raise
-        return self._run_jit(h, inputs, True)
+        status = _plant_step(fp, self._jip)
+        if status:
+            self._run_jit(status, h, inputs, True)
+        out = self._jout.tolist()  # as in _step_jit
+        out[3], out[4] = int(out[3]), int(out[4])
+        self._out = out
+        return out
 
     # ------------------------------------------------------------ helpers
     def harm_sums(self, times):
