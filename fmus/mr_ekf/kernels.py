@@ -102,7 +102,9 @@ def expm_vl_rows(W, r0, W2, W3):
     (error bound theta^9 / 9! / (1 - theta/10) <= 1.5e-12, Higham 2008 Thm 4.8, see
     :func:`.ekf.expm_vl`); otherwise :func:`expm_ps`. W2, W3: scratch (n x n) for W^2, W^3.
     The products by BLAS (np.dot): at n = 26 faster than loops, even ones that skip the
-    template's zeros (about 87 % of it; measured, docs/PERFORMANCE.md)."""
+    template's zeros (about 87 % of it), whether by a test per entry or over index arrays of
+    its fixed pattern built once (8 times fewer multiply-adds, no fewer instructions; measured,
+    docs/PERFORMANCE.md, fifth and sixth passes)."""
     n = W.shape[0]
     nrm = 0.0  # inf-norm: largest row sum
     for i in range(n):
