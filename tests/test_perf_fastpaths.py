@@ -668,10 +668,10 @@ def test_wave_identifier_due_and_window_trim_equal_the_plain_formulation():
             k = 0
             while k < len(ts) and ts[k] < t0 - 1e-9:
                 k += 1
-            if k:
-                del ts[:k]
+            for _ in range(k):  # the window's deques: drop the first k samples
+                ts.popleft()
                 for c in cols:
-                    del c[:k]
+                    c.popleft()
 
     cfg = LoopConfig(interval=30.0, window=20.0, heading_threshold=0.1)
     w, ref = WaveIdentifier(cfg), WaveIdentifier(cfg)  # ref: records untrimmed, then the former trim
@@ -687,7 +687,8 @@ def test_wave_identifier_due_and_window_trim_equal_the_plain_formulation():
         WaveIdentifier.observe(ref, t, eta, pos_new, head_new)
         ref.cfg = cfg
         trim_reference(ref, t)  # ... then the former trim
-        assert (w.tp, w.n, w.e, w.th, w.psi) == (ref.tp, ref.n, ref.e, ref.th, ref.psi), k
+        assert [list(a) for a in (w.tp, w.n, w.e, w.th, w.psi)] == [list(a) for a in (ref.tp, ref.n, ref.e, ref.th,
+                                                                                      ref.psi)], k
         full = any(len(ts) > 1 and (ts[-1] - ts[0]) * (1.0 + 1.5 / (len(ts) - 1)) >= w.cfg.window
                    for ts in (w.tp, w.th))
         want = full and (w.heading_pending or t - w.last_id >= w.cfg.interval - 1e-9)

@@ -84,6 +84,7 @@ psi in rad.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field, asdict
 from typing import Any, Sequence
 
@@ -735,11 +736,13 @@ class WaveIdentifier:
     def __init__(self, cfg: LoopConfig | None = None, noise_var: dict[str, float] | None = None):
         self.cfg = (cfg or LoopConfig()).validate()
         self.noise_var = dict(noise_var or {})
-        self.tp: list[float] = []  # s, position sample times
-        self.n: list[float] = []  # m
-        self.e: list[float] = []  # m
-        self.th: list[float] = []  # s, heading sample times
-        self.psi: list[float] = []  # rad, unwrapped on the fly
+        # the window's samples, oldest first; deques, since a full window drops its oldest
+        # sample at every step (from a list that moved all ~2200 others, 3.5 us per step)
+        self.tp: deque[float] = deque()  # s, position sample times
+        self.n: deque[float] = deque()  # m
+        self.e: deque[float] = deque()  # m
+        self.th: deque[float] = deque()  # s, heading sample times
+        self.psi: deque[float] = deque()  # rad, unwrapped on the fly
         self.psi_ref: float | None = None  # rad, heading at the start of the window
         self.last_id: float | None = None  # s, time of the last identification (or of the start)
         self.heading_pending = False
@@ -779,17 +782,12 @@ class WaveIdentifier:
             self.e.append(float(eta_m[1]))
         # keep the last `window` seconds (the oldest sample tested first: at most one or two
         # samples leave per step, and usually none)
-        t0 = t - self.cfg.window
-        lim = t0 - 1e-9
+        lim = t - self.cfg.window - 1e-9
         for ts, cols in ((self.tp, (self.n, self.e)), (self.th, (self.psi,))):
-            if not ts or ts[0] >= lim:
-                continue
-            k = 1
-            while k < len(ts) and ts[k] < lim:
-                k += 1
-            del ts[:k]
-            for c in cols:
-                del c[:k]
+            while ts and ts[0] < lim:
+                ts.popleft()
+                for c in cols:
+                    c.popleft()
 
     def due(self, t: float) -> bool:
         if self.last_id is None:
