@@ -39,6 +39,7 @@ PROBE = textwrap.dedent('''
     st = getattr(k.sum_sq, "stats", None)
     if st is not None:
         out["hits"], out["misses"] = sum(st.cache_hits.values()), sum(st.cache_misses.values())
+    out["counts"] = list(jit.cache_counts())  # over every kernel module of the process
     print(json.dumps(out))
 ''')
 
@@ -72,6 +73,7 @@ def test_disabled_gives_the_plain_function(tmp_path):
     out = _run(_kernel_in(tmp_path / "a"), {"DPCOSIM_JIT": "0", "DPCOSIM_JIT_CACHE": str(tmp_path / "c")})
     assert out["enabled"] is False
     assert out["same"] is True  # py_func is the function itself
+    assert out["counts"] == [0, 0]
     assert out["value"] == 14.0
     assert "DPCOSIM_JIT=0" in out["status"]
 
@@ -84,10 +86,12 @@ def test_cache_is_found_from_a_new_folder_and_misses_after_an_edit(tmp_path):
     first = _run(_kernel_in(tmp_path / "unpack1"), env)
     assert first["enabled"] is True and first["same"] is False
     assert (first["hits"], first["misses"]) == (0, 1)
+    assert first["counts"] == [0, 1]  # what the benchmark reports as compiled in a run
     assert first["value"] == 14.0
     assert first["root"] == str(tmp_path / "cache")
     second = _run(_kernel_in(tmp_path / "unpack2"), env)
     assert (second["hits"], second["misses"]) == (1, 0)
+    assert second["counts"] == [1, 0]
     edited = _run(_kernel_in(tmp_path / "unpack3", KERNEL + "\n# edited\n"), env)
     assert (edited["hits"], edited["misses"]) == (0, 1)
     assert edited["value"] == 14.0

@@ -118,6 +118,25 @@ def status() -> str:
     return f"kernels compiled by numba {nb.__version__} (cache: {cache_root() or 'none, in memory'})"
 
 
+def cache_counts() -> tuple[int, int]:
+    """(loaded from the cache, compiled) kernel signatures so far in this process, over every
+    kernel module imported (every FMU's copy included): a measured run that compiled shows up
+    here. (0, 0) where kernels are interpreted."""
+    import sys
+
+    hits = misses = 0
+    for mod in list(sys.modules.values()):
+        g = getattr(mod, "__dict__", None)
+        if not isinstance(g, dict) or not g.get(_MARK):
+            continue
+        for obj in list(g.values()):
+            st = getattr(obj, "stats", None) if hasattr(obj, "py_func") else None
+            if st is not None and hasattr(st, "cache_hits"):
+                hits += sum(st.cache_hits.values())
+                misses += sum(st.cache_misses.values())
+    return hits, misses
+
+
 def cache_root() -> Path | None:
     """The writable cache folder, or None."""
     if "cache" not in _state:

@@ -216,6 +216,11 @@ def measure(kind: str, fmu_dir, scenario: str = "case1", stop_time: float | None
         res["rss_samples_kb"] = mem.samples
         res["chunks"] = mem.chunks  # (t_sim s, wall s since loop start, RSS kB)
     res["peak_rss_kb"] = peak_rss_kb()
+    from fmus.common.jit import cache_counts
+
+    # kernels loaded from the cache and compiled in this run (all FMUs' copies): a run that
+    # compiled measured the compiler, and the report says so
+    res["jit_cache_hits"], res["jit_compiled"] = cache_counts()
     res["real_time_factor"] = sc.duration / res["run_s"]
     return res
 
@@ -510,7 +515,7 @@ def bench_main(argv=None) -> int:
     report["jit"] = jit.status()
     print(f"  {jit.status()}; DPCOSIM_JIT=0 measures the interpreted path", flush=True)
     if jit.enabled():  # untimed: compile what the cache lacks, so that no measured run pays for it
-        for k in sorted({"a" if k.startswith(("a", "c")) else "b" for k in a.engines}):
+        for k in sorted({"c" if k == "c" else "a" if k.startswith("a") else "b" for k in a.engines}):
             measure_subprocess(k, fmu_dir, a.scenario, 1.0, breakdown=False)
     if a.jit_cold and jit.enabled():
         report["jit_cold"] = jit_cold_start(fmu_dir, a.scenario)
@@ -523,8 +528,10 @@ def bench_main(argv=None) -> int:
                 runs[k].append(r)
                 loop = (f"loop {r['loop_s']:7.2f} s (CPU {r['loop_cpu_s']:7.2f} s)" if "loop_s" in r
                         else "loop      -   (CPU       -  )")
+                jc = (f"  COMPILED {r['jit_compiled']} kernel(s) in this run: not a warm-cache figure"
+                      if r.get("jit_compiled") else "")
                 print(f"  {KINDS[k]:64s} run {r['run_s']:7.2f} s (CPU {r['run_cpu_s']:7.2f} s)  {loop}  "
-                      f"RTF {r['real_time_factor']:6.1f}  peak RSS {r['peak_rss_kb'] / 1024:6.1f} MB", flush=True)
+                      f"RTF {r['real_time_factor']:6.1f}  peak RSS {r['peak_rss_kb'] / 1024:6.1f} MB{jc}", flush=True)
         med = {k: _pick(v) for k, v in runs.items()}
         report["engines"] = med
         report["all_runs"] = runs
