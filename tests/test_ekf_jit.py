@@ -137,6 +137,44 @@ def test_kernel_constants_are_the_reference_constants():
     assert K.VL_THETA == E._VL_THETA and K.PS_THETA == E._PS_THETA
     assert np.array_equal(K.VL_COEF, E._VL_COEF) and np.array_equal(K.PS_COEF, E._PS_COEF)
     assert K.TWO_PI == E.TWO_PI
+    assert K.H_LEN == E._H_LEN and K.H_WIDX == E._H_LEN - 1
+
+
+def _pool_parts(f):
+    """The arrays that MrEkf._pack lays out in the pools, read back through their header."""
+    h = f._ipool[:K.H_LEN].tolist()
+    nt, w, n = h[K.H_NT], h[K.H_W], h[K.H_N]
+    fp = f._fpool
+    return dict(par=fp[h[K.H_PAR]:h[K.H_PAR] + 5], thr=fp[h[K.H_THR]:h[K.H_THR] + 5 * nt].reshape(5, nt),
+                Minv=fp[h[K.H_MINV]:h[K.H_MINV] + 9].reshape(3, 3), D=fp[h[K.H_D]:h[K.H_D] + 9].reshape(3, 3),
+                buf=fp[h[K.H_BUF]:h[K.H_BUF] + 4 * w * w].reshape(4, w, w),
+                Phi=fp[h[K.H_PHI]:h[K.H_PHI] + n * n].reshape(n, n), Qf=fp[h[K.H_QF]:h[K.H_QF] + n * n].reshape(n, n),
+                widx=f._ipool[h[K.H_WIDX]:], end=h[K.H_QF] + n * n)
+
+
+@pytest.mark.parametrize("nt", [1, 3, 6])
+def test_the_pool_holds_the_kernels_arrays_and_copies_have_their_own(nt):
+    """MrEkf._pack: every section of the float and int pools is the array it stands for (the
+    kernel's constants, the templates, widx), the pool ends with the last one; _buf, _Phi and _Qf
+    are views of the pool, and a deepcopy's or an unpickled copy's views are of the copy's pool."""
+    from fmus.common.vessel import Thruster, VesselParams
+
+    v = VesselParams(thrusters=[Thruster(x, 0.1, 5.0, True, 0.0) for x in np.linspace(-1.0, 1.0, nt)])
+    f, _ = _pair(EkfParams(vessel=v))
+    for args, kw in _synthetic(3, seed=nt, nt=nt):
+        f.step(*args, **kw)
+    parts = _pool_parts(f)
+    par, thr, Minv, D = f._kconst
+    for name, want in (("par", par), ("thr", thr), ("Minv", Minv), ("D", D), ("buf", f._buf), ("Phi", f._Phi),
+                       ("Qf", f._Qf), ("widx", f._widx)):
+        assert parts[name].shape == want.shape and np.array_equal(parts[name], want), name
+    assert parts["end"] == f._fpool.size
+    assert np.array_equal(parts["Minv"], f.Minv) and np.array_equal(parts["D"], f.D)
+    for g in (f, copy.deepcopy(f), pickle.loads(pickle.dumps(f))):
+        for name in ("_buf", "_Phi", "_Qf"):
+            assert np.shares_memory(getattr(g, name), g._fpool), name
+            assert g is f or not np.shares_memory(getattr(g, name), f._fpool), name
+        assert np.array_equal(g._buf, f._buf) and np.array_equal(g._Phi, f._Phi) and np.array_equal(g._Qf, f._Qf)
 
 
 def test_compiled_step_follows_the_interpreted_one_along_case1(case1_capture):
@@ -272,11 +310,12 @@ def test_compiled_filter_deepcopies_and_pickles_bit_identically_and_falls_back_w
 
 
 def test_the_step_kernel_is_compiled_once():
-    """All the runs above share one signature of filter_step (a new one costs a compile of
-    seconds: argument types must not vary with the vessel or the branch taken)."""
+    """All the runs above share one signature of filter_step_pool, the kernel the filter calls
+    (a new one costs a compile of seconds: argument types must not vary with the vessel or the
+    branch taken; filter_step, called inside it, is compiled within it)."""
     if not COMPILED:
         pytest.skip("kernels interpreted (DPCOSIM_JIT=0 or no numba)")
     a, _ = _pair()
     for args, kw in _synthetic(5, seed=8):
         a.step(*args, **kw)
-    assert jit.compiled_signatures(K.filter_step) == 1
+    assert jit.compiled_signatures(K.filter_step_pool) == 1

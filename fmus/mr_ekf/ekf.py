@@ -55,6 +55,8 @@ DOFS = ("n", "e", "psi")
 #: they do not
 _kernels = None
 TWO_PI = 2.0 * math.pi
+#: slots of the int pool's header (MrEkf._pack; kernels.H_LEN, the tests check that they are equal)
+_H_LEN = 11
 
 # ---------------------------------------------------------------------------
 # Defaults (model scale, CS3 1:30). See docs/fmus/mr_ekf_model.md for the reasoning.
@@ -436,8 +438,9 @@ class MrEkf:
         thr = np.array([self._f_max_l, self._th_x_l, self._th_y_l, self._alpha0_l,
                         [1.0 if z else 0.0 for z in self._az_l]])
         par = np.array(self.Rdiag_l + [float(p.gate_pos), float(p.gate_head)])
-        self._kconst = (par, int(p.gate_reacquire), thr, np.ascontiguousarray(self.Minv),
-                        np.ascontiguousarray(self.D))
+        #: (the float pool's constant sections, see _pack; the reacquire count is a scalar argument)
+        self._kconst = (par, thr, np.ascontiguousarray(self.Minv), np.ascontiguousarray(self.D))
+        self._reacquire = int(p.gate_reacquire)
 
     # -- wave model --------------------------------------------------------
     def _set_wave(self, omega0, lam, sigma) -> None:
@@ -623,7 +626,8 @@ class MrEkf:
         Phi[:6, :6] = Phi_w
         Qf = np.zeros((n, n))
         Qf[:6, :6] = Qd_w
-        self._buf, self._Phi, self._Qf, self._dt = buf, Phi, Qf, dt
+        self._pack(buf, Phi, Qf)
+        self._dt = dt
         self._Minv_negdt_l = (-dt * self.Minv).tolist()
         self._Phi_w = Phi_w
         # Phi_w is three decoupled 2x2 blocks (one per DOF, exact zeros elsewhere): xi+ on floats
@@ -635,6 +639,34 @@ class MrEkf:
                            [Pl[i][j] for k in (0, 2, 4) for i, j in ((k, k), (k, k + 1), (k + 1, k), (k + 1, k + 1))])
         self._set_thrust(Teff)
         self._tkey = key
+
+    def _pack(self, buf, Phi, Qf) -> None:
+        """Lay the compiled step's arrays out in two pools, one float64 (the kernel's constants of
+        :attr:`_kconst`, the exponential's scratch ``buf`` holding the Van Loan template, the
+        full ``Phi`` and ``Qf`` with their constant wave blocks) and one int64 (a header of
+        offsets and sizes, slots :data:`.kernels.H_*`, then ``_widx``), so that
+        :func:`.kernels.filter_step_pool` takes 2 arrays for these 8. ``_buf``, ``_Phi`` and
+        ``_Qf`` become views of the float pool (the interpreted path works on them as before);
+        :meth:`__setstate__` makes them anew for a copy (:meth:`_pool_views`). Called by
+        :meth:`_prepare`, i.e. when the templates change, never per step."""
+        parts = self._kconst + (buf, Phi, Qf)
+        offs = np.cumsum([0] + [a.size for a in parts]).tolist()
+        fp = np.empty(offs[-1])
+        for a, o in zip(parts, offs):
+            fp[o:o + a.size] = a.ravel()
+        w = buf.shape[1]
+        hdr = offs[:7] + [self.nt, w, self.n, _H_LEN]  # kernels.H_PAR .. H_WIDX
+        self._fpool = fp
+        self._ipool = np.array(hdr + self._widx.tolist(), dtype=np.int64)
+        self._pool_views()
+
+    def _pool_views(self) -> None:
+        """``_buf``, ``_Phi``, ``_Qf`` as views of the float pool, by its header (see :meth:`_pack`)."""
+        fp, h = self._fpool, self._ipool.tolist()[:_H_LEN]
+        w, n = h[8], h[9]  # kernels.H_W, H_N; the sections at H_BUF, H_PHI, H_QF = 4, 5, 6
+        self._buf = fp[h[4]:h[4] + 4 * w * w].reshape(4, w, w)
+        self._Phi = fp[h[5]:h[5] + n * n].reshape(n, n)
+        self._Qf = fp[h[6]:h[6] + n * n].reshape(n, n)
 
     def _set_thrust(self, Teff) -> None:
         """M^-1 T(alpha) for the Van Loan template (after _prepare; azimuths moved), written by
@@ -979,7 +1011,8 @@ class MrEkf:
     def _step_compiled(self, em, ul, al, fll, k, pos_count, head_count):
         """:meth:`step` after its input checks, on the compiled path: steps 1-3 in one call of
         :func:`.kernels.filter_step` (the same equations as the interpreted path, which the
-        tests compare it with), then the same commit. em, ul, al, fll: the checked inputs as
+        tests compare it with; called as :func:`.kernels.filter_step_pool` on the pools of
+        :meth:`_pack`), then the same commit. em, ul, al, fll: the checked inputs as
         plain floats and bools; k: the number of predictions of Ts."""
         Ts = self.p.Ts
         if fll != self._failed_l:
@@ -993,11 +1026,11 @@ class MrEkf:
         pos_new = int(pos_count) != self.last_pos_count
         head_new = int(head_count) != self.last_head_count
         xn, Pn = np.empty(self.n), np.empty((self.n, self.n))
-        r = _kernels.filter_step(x, P, xn, Pn, np.array(em + ul + al), fl, pos_new, head_new, k,
-                                 self.pos_updates, self.head_updates, self.pos_rejected, self.head_rejected,
-                                 self.pos_consec, self.head_consec, self.reacquired, *self._innov_l,
-                                 self.nis_pos, self.nis_head, self._buf, self._widx, self._Phi, self._Qf, Ts,
-                                 *self._kconst)
+        r = _kernels.filter_step_pool(self._fpool, self._ipool, x, P, xn, Pn, np.array(em + ul + al), fl,
+                                      pos_new, head_new, k, self.pos_updates, self.head_updates,
+                                      self.pos_rejected, self.head_rejected, self.pos_consec, self.head_consec,
+                                      self.reacquired, *self._innov_l, self.nis_pos, self.nis_head, Ts,
+                                      self._reacquire)
         if not r[0]:
             raise FloatingPointError("filter state became non-finite; step refused, state kept")
         # commit
@@ -1010,10 +1043,21 @@ class MrEkf:
             self.failed, self._failed_l = fl, fll
         self.last_pos_count, self.last_head_count = int(pos_count), int(head_count)
 
+    def __getstate__(self):
+        """Pickling and deepcopy: the pool's views (:meth:`_pool_views`) are left out, the pool kept;
+        a copied view would be an array of its own, no longer the pool's memory."""
+        state = self.__dict__.copy()
+        if "_fpool" in state:
+            for a in ("_buf", "_Phi", "_Qf"):
+                state.pop(a, None)
+        return state
+
     def __setstate__(self, state):
         """Unpickling and deepcopy: a state saved where the kernels were compiled may be restored
         where they are not (numba missing or DPCOSIM_JIT=0): it then takes the interpreted path."""
         self.__dict__.update(state)
+        if "_fpool" in state:  # the templates are views of the pool (_pack): of the copy's own pool
+            self._pool_views()
         self._jit = bool(state.get("_jit", False)) and _jit_enabled()
         if self._jit:
             _load_kernels()

@@ -6,8 +6,10 @@ filter step: the measurement update with its innovation gate (:meth:`.ekf.MrEkf.
 ``_correct``, ``_correct_head``), then k predictions (:meth:`.ekf.MrEkf._predict_l`:
 the Van Loan template fill, the exponential of :func:`.ekf._expm_vl_rows`,
 P+ = Phi P Phi^T + Q_D and the state increment), the symmetrisation of P and the
-finiteness test. Without numba (:mod:`..common.jit`) these are plain Python functions
-(correct, but slow: the filter then takes its own interpreted path).
+finiteness test; the filter calls it through ``filter_step_pool``, which takes its constant
+and scratch arrays as views of two pools (fewer arrays to unbox per call). Without numba
+(:mod:`..common.jit`) these are plain Python functions (correct, but slow: the filter then
+takes its own interpreted path).
 
 Rules of this file: a kernel calls only kernels of this file (the compiled cache is keyed
 by this file's content alone), takes numpy arrays and scalars, never lists. The constants
@@ -456,3 +458,42 @@ def filter_step(x, P, x_out, P_out, inp, failed, pos_new, head_new, k,
             tot += v
     return (math.isfinite(tot), cnt[0], cnt[1], cnt[2], cnt[3], cnt[4], cnt[5], cnt[6],
             fst[0], fst[1], fst[2], fst[3], fst[4], nis, nis_dof)
+
+
+# ---------------------------------------------------------------------------
+# The step on the model's pool (.ekf.MrEkf._pack): fewer arrays to unbox per call
+# ---------------------------------------------------------------------------
+#: slots of the int pool's header: the offsets in the float pool of par, thr, Minv, D, the
+#: exponential's scratch buf, Phi and Qf, then nt, the Van Loan size w = 2 m, n, and the
+#: offset of widx in the int pool itself (the flat indices of the template's state entries)
+H_PAR, H_THR, H_MINV, H_D, H_BUF, H_PHI, H_QF, H_NT, H_W, H_N, H_WIDX = range(11)
+H_LEN = 11
+
+
+@njit
+def filter_step_pool(fp, ip, x, P, x_out, P_out, inp, failed, pos_new, head_new, k,
+                     pos_updates, head_updates, pos_rejected, head_rejected, pos_consec, head_consec, reacquired,
+                     innov0, innov1, innov2, nis_pos, nis_head, dt, reacquire):
+    """:func:`filter_step` with its constant and scratch arrays taken as views of two pools, a
+    float one (fp: par, thr, Minv, D, buf, Phi, Qf) and an int one (ip: the header H_*, then
+    widx), laid out by :meth:`.ekf.MrEkf._pack`: numba unboxes each array argument of a call
+    (about 0.2 us each, docs/PERFORMANCE.md, sixth pass of the plant), so 8 arrays instead of 14.
+    The same arithmetic (filter_step itself, on the same values); the same result."""
+    nt, w, n = ip[H_NT], ip[H_W], ip[H_N]
+    o = ip[H_THR]
+    thr = fp[o:o + 5 * nt].reshape((5, nt))
+    o = ip[H_MINV]
+    Minv = fp[o:o + 9].reshape((3, 3))
+    o = ip[H_D]
+    D = fp[o:o + 9].reshape((3, 3))
+    o = ip[H_BUF]
+    buf = fp[o:o + 4 * w * w].reshape((4, w, w))
+    o = ip[H_PHI]
+    Phi = fp[o:o + n * n].reshape((n, n))
+    o = ip[H_QF]
+    Qf = fp[o:o + n * n].reshape((n, n))
+    o = ip[H_PAR]
+    return filter_step(x, P, x_out, P_out, inp, failed, pos_new, head_new, k,
+                       pos_updates, head_updates, pos_rejected, head_rejected, pos_consec, head_consec, reacquired,
+                       innov0, innov1, innov2, nis_pos, nis_head,
+                       buf, ip[ip[H_WIDX]:], Phi, Qf, dt, fp[o:o + 5], reacquire, thr, Minv, D)
