@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from fmus.common.vessel import MAX_THRUSTERS
 from fmus.vessel_plant.waves import HarmonicWaves, hull_factors
 
 
@@ -654,6 +655,46 @@ def test_filter_fmu_wave_outputs_and_tunable_check_follow_every_change_of_the_wa
     _ekf_fmu_step(f, idx, 7)
     assert f.model.lam[0] == 0.3
     check()
+
+
+def _ekf_output_reference(f) -> list:
+    """The filter FMU's outputs by name from the model's public views (reference for the
+    concatenation of MrEkfFmu._outputs)."""
+    from fmus.mr_ekf.fmu import _wave_id_values
+
+    m = f.model
+    dg = m.P.diagonal()
+    val = {}
+    for k, d in enumerate(("n", "e", "psi")):
+        val[f"eta_hat.{d}"], val[f"eta_wf_hat.{d}"] = float(m.eta_hat[k]), float(m.eta_wf_hat[k])
+        val[f"b_hat.{d}"], val[f"innov.{d}"] = float(m.b_hat[k]), float(m.innov[k])
+        val[f"P.eta.{d}"] = float(dg[6 + k])
+    for k, d in enumerate(("u", "v", "r")):
+        val[f"nu_hat.{d}"], val[f"P.nu.{d}"] = float(m.nu_hat[k]), float(dg[m.i_nu + k])
+    for i in range(MAX_THRUSTERS):
+        val[f"d_hat[{i + 1}]"] = float(m.d_hat[i]) if i < m.nt else 0.0
+    val.update({"nis": m.nis, "nis.dof": m.nis_dof, "nis.pos": m.nis_pos, "nis.head": m.nis_head,
+                "P.trace": float(dg.sum()), "pos.updates": m.pos_updates, "head.updates": m.head_updates,
+                "pos.rejected": m.pos_rejected, "head.rejected": m.head_rejected, "gate.reacquired": m.reacquired})
+    names = [f._vars[i].name for i in f._out_vrs]
+    tail = names.index("wave_id.runs")
+    return [val[n] for n in names[:tail]] + _wave_id_values(f.wave_id, f.model)
+
+
+@pytest.mark.parametrize("nt", [3, 1])
+def test_filter_fmu_outputs_equal_the_model_by_name(nt):
+    """MrEkfFmu._outputs (slices of one x.tolist(), d padded to MAX_THRUSTERS) against the
+    model's views by output name, values and types, after steps and a thruster failure."""
+    f, idx = _ekf_fmu(n_thrusters=nt)
+    for k in range(6):
+        _ekf_fmu_step(f, idx, k)
+        outs = f._outputs()
+        want = _ekf_output_reference(f)
+        assert outs == want and list(map(type, outs)) == list(map(type, want)), k
+    f._v[idx["thruster_failed[1]"]] = True
+    _ekf_fmu_step(f, idx, 6)
+    outs = f._outputs()
+    assert outs == _ekf_output_reference(f) and outs[12] == 0.0  # d_hat[1] of the failed thruster
 
 
 def test_wave_identifier_due_and_window_trim_equal_the_plain_formulation():

@@ -27,6 +27,7 @@ _DOF_B = ("u", "v", "r")
 _U_ETA = ("m", "m", "rad")
 _U_NU = ("m/s", "m/s", "rad/s")
 _U_B = ("N", "N", "N.m")
+_add_reduce = np.add.reduce  # the sum of ndarray.sum (numpy/_core/_methods.py), without its wrapper
 
 
 def _par(name, start, unit, desc, mn=None, mx=None, variability=None, typ="Real"):
@@ -219,16 +220,16 @@ class MrEkfFmu(FmuAdapter):
     def _outputs(self) -> list[Any]:
         m = self.model
         x = m.x.tolist()
-        nt = m.nt
-        d = [0.0] * MAX_THRUSTERS
-        d[:nt] = x[12:12 + nt]
+        i_nu = m.i_nu  # x[9:i_nu] = b (3), then d (nt): padded with zeros to MAX_THRUSTERS
         diag = m.P.diagonal()
         dg = diag.tolist()
         wid = self.wave_id
         return (
-            x[6:9] + x[m.i_nu:] + [x[1], x[3], x[5]] + x[9:12] + d
-            + m.innov_l + [m.nis, m.nis_dof, m.nis_pos, m.nis_head, float(diag.sum())]
-            + dg[6:9] + dg[m.i_nu:]
+            x[6:9] + x[i_nu:] + [x[1], x[3], x[5]] + x[9:i_nu] + [0.0] * (MAX_THRUSTERS - m.nt)
+            # _innov_l: a new list at every change, never modified in place (the copy of innov_l
+            # is not needed for a concatenation); add.reduce is what ndarray.sum calls
+            + m._innov_l + [m.nis, m.nis_dof, m.nis_pos, m.nis_head, float(_add_reduce(diag))]
+            + dg[6:9] + dg[i_nu:]
             + [m.pos_updates, m.head_updates, m.pos_rejected, m.head_rejected, m.reacquired]
             + ([wid.runs, wid.updates, wid.refusals] if wid is not None else [0, 0, 0])
             + m.wave_params_l  # = _wave_id_values(wid, m), without three tolist() per step
