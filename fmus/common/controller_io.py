@@ -144,15 +144,21 @@ class ControllerIo:
         out = [prev + wrap_angle(float(a) - prev) for a, prev in zip(alpha, self.alpha_out)]
         return out
 
+    def commit_alpha(self, alpha: list) -> list:
+        """The azimuth commands of the thrusters in use (plain floats) as output: unwrapped
+        against the last ones if asked (alloc.unwrap), and kept as the last ones. alpha is not
+        changed, and may be kept itself."""
+        angles = self._angles(alpha) if self.unwrap else alpha
+        self.alpha_out = angles
+        return angles
+
     def pack_floats(self, thrust: list, alpha: list, o27: list, rho: list, feasible: bool) -> list:
         """:meth:`pack` (committing) of a step given as lists of plain floats: thrust and alpha
         per thruster in use, o27 the 27 floats tau_c, tau_ach, tau_unmet, s, tau_eq, tau_n,
         tau_I, eta_d, nu_d (3 each, in output order), rho its 3; the same list in one pass.
         The lists are not changed, and alpha may be kept (as the last azimuth commands)."""
         pad = self._pad
-        angles = self._angles(alpha) if self.unwrap else alpha
-        self.alpha_out = angles
-        return [*thrust, *pad, *angles, *pad, *o27, *rho, feasible]
+        return [*thrust, *pad, *self.commit_alpha(alpha), *pad, *o27, *rho, feasible]
 
     def pack(self, thrust, alpha, tau_c, tau_ach, tau_unmet, s, tau_eq, tau_n, tau_I, eta_d, nu_d, rho, feasible,
              commit: bool = True) -> list:

@@ -142,11 +142,8 @@ class DtvscFmu(FmuAdapter):
         n = self._n  # inputs: ControllerIo.split_inputs
         if self._compiled:  # the outputs in order from the kernel's work array; alpha_cmd unwrapped if asked
             out = self.model.step_outputs(inputs[0:3], inputs[3:6], inputs[6:9], inputs[9:9 + n])
-            io = self.io
-            if io.unwrap:
-                out[MAX_THRUSTERS:MAX_THRUSTERS + n] = io.alpha_out = io._angles(out[MAX_THRUSTERS:MAX_THRUSTERS + n])
-            else:
-                io.alpha_out = out[MAX_THRUSTERS:MAX_THRUSTERS + n]
+            a = slice(MAX_THRUSTERS, MAX_THRUSTERS + n)
+            out[a] = self.io.commit_alpha(out[a])
             return out
         thrust, alpha, o27, _, feasible = self.model.step_floats(inputs[0:3], inputs[3:6], inputs[6:9],
                                                                  inputs[9:9 + n])
