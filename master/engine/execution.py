@@ -361,8 +361,8 @@ class _no_cyclic_gc:
 
     Instantiation imports each FMU's packages (numpy, scipy, numba and the models: about a
     million objects) and builds the models. Each full collection walks every object made so
-    far, and the imports trigger hundreds of collections, two of them full: measured, about
-    0.1-0.2 s of CPU of the 1.3 s start-up of paper Case 1. Nothing here needs cycles freed
+    far, and the imports trigger about 320 collections, two of them full: measured, about
+    0.05 s of CPU of the 0.9 s start-up of paper Case 1 (median of 5). Nothing here needs cycles freed
     early; the garbage is collected as usual once the collector is on again (the run loop
     itself makes no cyclic garbage to speak of). Reference counting frees everything else
     as always."""
