@@ -215,3 +215,82 @@ def controller_sample_vector(c, st, ref, law, eta_hat, nu_hat, eta_ref, failed):
     return dict(thrust=a.thrust, alpha=a.alpha, tau_c=tau_c, tau_ach=a.tau_ach, tau_unmet=a.tau_unmet, s=lo["s"],
                 tau_eq=lo["tau_eq"], tau_n=lo["tau_n"], tau_I=tau_I, eta_d=eta_d, nu_d=nu_star, nu=nu,
                 feasible=a.feasible)
+
+
+# ---------------------------------------------------------------------------
+# plant: the wave sums (W1), (W3), the thrusters (T1)-(T3), the equations of motion (P1)-(P4)
+# ---------------------------------------------------------------------------
+def theta(hw, times) -> np.ndarray:
+    """theta_i(t) = omega_i t + phi_i of every component at each time (rows), rad."""
+    return np.multiply.outer(np.asarray(times, float), hw.w) + hw.phi
+
+
+def sin_theta(hw, times) -> np.ndarray:
+    """sin theta_i(t) at each time (rows)."""
+    return np.sin(theta(hw, times))
+
+
+def harmonic_sums(hw, times) -> np.ndarray:
+    """The rows zeta = sum a cos theta (W1), sum a sin theta and sum a k sin theta (W3) at each time
+    (m, m, rad), evaluated term by term."""
+    th = theta(hw, times)
+    return np.vstack([np.cos(th) @ hw.a, np.sin(th) @ hw.a, np.sin(th) @ hw.ak])
+
+
+def harmonic_sums_bound(hw, times) -> np.ndarray:
+    """What rounding allows between two evaluations of harmonic_sums' rows at time t: the phase
+    omega t + phi carries up to (omega_max t + 2 pi) eps (and the plant's held phasors up to
+    PHASE_REANCHOR rotations of omega_max 5e-13 s + 4 eps more), times the amplitude sums, plus the
+    summation's (n + 16) eps of them. Per time and row (3 x len(times))."""
+    from fmus.vessel_plant.waves import PHASE_REANCHOR
+
+    eps = np.finfo(float).eps
+    w_max = float(np.max(hw.w))
+    t = np.abs(np.asarray(times, float))
+    phase = 2.0 * (w_max * t + 2.0 * math.pi) * eps + PHASE_REANCHOR * (w_max * 5e-13 + 4.0 * eps) + (hw.n + 16) * eps
+    amp = np.array([np.sum(hw.a), np.sum(hw.a), np.sum(hw.ak)])
+    return np.outer(amp, phase)
+
+
+def thruster_force(fc, df, a0, sg, mag, x, y, T_f, slew, s):
+    """(X, Y, N) of (T1)-(T3) at offset s (s) from the start of a step, per thruster the plan
+    f_c, f(0) - f_c, the start angle, the turn's sign and size: thrust f_c + df exp(-s / T_f), angle
+    a0 + sg min(mag, slew s), force sum f [cos a, sin a, x sin a - y cos a]."""
+    X = Y = N = 0.0
+    for fci, dfi, a0i, sgi, magi, xi, yi in zip(fc, df, a0, sg, mag, x, y):
+        f = fci + dfi * (math.exp(-s / T_f) if T_f > 0 else 0.0)
+        a = a0i + sgi * magi if s >= magi / slew else a0i + sgi * slew * s
+        c, sn = math.cos(a), math.sin(a)
+        X, Y, N = X + f * c, Y + f * sn, N + f * (xi * sn - yi * c)
+    return X, Y, N
+
+
+def plant_derivative(m, tau, eta, nu, current=(0.0, 0.0)):
+    """(eta', nu') of the plant's equations of motion (fmus/vessel_plant/model.py module doc) in
+    matrix form, for the generalized force tau (N, N, N.m, body frame): (P1) with C_RB(nu_r),
+    C_A(nu_r), D and D_nl(nu_r) (or (P1') for the linear model), nu_r = nu - nu_c, nu_c = R(psi)^T
+    [V_c cos b_c, V_c sin b_c, 0] (P2), eta' = R(psi) nu (P3). m: a VesselPlant (its M, D, M_RB,
+    M_A and parameters)."""
+    p = m.params
+    psi = float(eta[2])
+    c, s = math.cos(psi), math.sin(psi)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    nu = np.asarray(nu, float)
+    Vc, bc = current
+    nu_c = R.T @ np.array([Vc * math.cos(bc), Vc * math.sin(bc), 0.0])
+    nu_r = nu - nu_c
+    tau = np.asarray(tau, float)
+    if not m.nonlinear:  # (P1'), the paper's (1) with the current
+        return R @ nu, np.linalg.solve(m.M, tau - m.D @ nu_r)
+    ur, vr, r = nu_r
+    kM, kD = float(p["mismatch.M_scale"]), float(p["mismatch.D_scale"])
+    mrb, xg = kM * float(p["m_rb"]), float(p["x_g"])
+    MA = m.M_A
+    a11, a22, a23 = MA[0, 0], MA[1, 1], 0.5 * (MA[1, 2] + MA[2, 1])
+    C_RB = np.array([[0.0, -mrb * r, -mrb * xg * r], [mrb * r, 0.0, 0.0], [mrb * xg * r, 0.0, 0.0]])
+    C_A = np.array([[0.0, 0.0, -a22 * vr - a23 * r], [0.0, 0.0, a11 * ur], [a22 * vr + a23 * r, -a11 * ur, 0.0]])
+    D_nl = kD * np.array([float(p["dnl.X_uu"]) * abs(ur) * ur, float(p["dnl.Y_vv"]) * abs(vr) * vr,
+                          float(p["dnl.N_rr"]) * abs(r) * r])
+    nu_r_dot = np.linalg.solve(m.M, tau - C_RB @ nu_r - C_A @ nu_r - m.D @ nu_r - D_nl)
+    nu_c_dot = np.array([r * nu_c[1], -r * nu_c[0], 0.0])  # [r v_c, -r u_c, 0] (P2)
+    return R @ nu, nu_r_dot + nu_c_dot

@@ -390,3 +390,30 @@ def test_shared_geometry_helpers_give_cpythons_doubles_compiled_and_interpreted(
             assert repr(w) == repr(want_w), (a, w)
             assert repr(h) == repr(math.hypot(a, b)), (a, b, h)
             assert repr(hypot_cpython(a, b)) == repr(math.hypot(a, b)), (a, b)
+
+
+def test_the_models_kernels_are_keyed_by_the_helpers_they_import():
+    """The cache key of the plant's and the controller's kernels covers the shared helpers they
+    import (geometry, the allocation, the reference, the law, waves, wind, thrusters) and this
+    module, by their names relative to the package; and a change to any of them changes the key."""
+    import fmus.dtvsc.kernels  # noqa: F401
+    import fmus.vessel_plant.kernels  # noqa: F401
+    from fmus.common import jit
+
+    plant = {n for n, _ in jit.closure("fmus.vessel_plant.kernels")}
+    assert {"fmus.common.geometry", "fmus.common.jit", "fmus.vessel_plant.waves", "fmus.vessel_plant.wind",
+            "fmus.vessel_plant.thrusters", "fmus.common.vessel"} <= plant
+    ctrl = {n for n, _ in jit.closure("fmus.dtvsc.kernels")}
+    assert {"fmus.common.geometry", "fmus.common.allocation", "fmus.common.reference", "fmus.common.delay",
+            "fmus.dtvsc.law", "fmus.common.jit"} <= ctrl
+    assert "fmus.vessel_plant.model" not in plant and "fmus.dtvsc.controller" not in ctrl
+
+
+def test_defining_helpers_does_not_import_numba():
+    """geometry.py (imported everywhere) defines helpers without importing numba: numba is
+    imported by the first entry kernel, or when kernels are enabled."""
+    code = "import sys; import fmus.common.geometry, fmus.common.allocation; print('numba' in sys.modules)"
+    r = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(REPO)},
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "False"

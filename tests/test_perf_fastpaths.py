@@ -11,6 +11,7 @@ import pytest
 
 from fmus.common.vessel import MAX_THRUSTERS
 from fmus.vessel_plant.waves import HarmonicWaves, hull_factors
+from tests.oracles import sin_theta
 
 
 def _waves():
@@ -26,7 +27,7 @@ def _hull_reference(hw, times, cbr, sbr, L, B):
     scale the interpolant's error bound, and the reference's own rounding of g."""
     cbr, sbr = np.asarray(cbr, float)[:, None], np.asarray(sbr, float)[:, None]
     F, G = hull_factors(hw.k, cbr, sbr, L, B)
-    sth = hw.sin_theta(times)
+    sth = sin_theta(hw, times)
     disp = [float(np.sum(sth[j] * F[j] * hw.a)) for j in range(len(times))]
     slope = [float(np.sum(sth[j] * G[j] * hw.ak)) for j in range(len(times))]
     amp_d = np.sum(np.abs(sth) * hw.a, 1)
@@ -46,8 +47,17 @@ def _hull_reference(hw, times, cbr, sbr, L, B):
     return disp, slope, amp_d, amp_s, err_s
 
 
+def _hull_motion(hw, times, cbr, sbr, L, B):
+    """The finite hull's sums (W3a)-(W3b) by HullInterpolant.at (the window's coefficients and the
+    kernels' hull_sum) at each time, sin theta_i from tests/oracles.py."""
+    hi = hw.hull_interpolant(L, B)
+    sth = sin_theta(hw, times)
+    got = [hi.at(float(cbr[j]), float(sbr[j]), sth[j]) for j in range(len(times))]
+    return [g[0] for g in got], [g[1] for g in got]
+
+
 def _assert_hull_close(hw, got, times, cbr, sbr, L, B):
-    """hull_motion (HullInterpolant) against the reference, to the interpolant's bound (docstring
+    """HullInterpolant.at against the reference, to the interpolant's bound (docstring
     of HullInterpolant): the truncation bound of the degree-p interpolant, the left-out terms
     (HULL_DROP) and the rounding, (n + 16 + 4 (p + 1)) eps (the factors at the points to a few ulps,
     the coefficients and the Chebyshev sum, the summation bound n eps of Higham 1993), all relative
@@ -64,7 +74,7 @@ def _assert_hull_close(hw, got, times, cbr, sbr, L, B):
 
 @pytest.mark.parametrize("psis", [[0.1], [0.3, -2.0], [math.radians(60.0) + 1e-4, 0.2]])
 def test_hull_motion_is_hull_factors_and_the_weighted_sums(psis):
-    """(W3a)-(W3b) by hull_motion = hull_factors, then sum_i sin(theta_i) a_i F_i and
+    """(W3a)-(W3b) by the interpolant = hull_factors, then sum_i sin(theta_i) a_i F_i and
     sum_i sin(theta_i) a_i k_i G_i, to the interpolant's bound, also when a component's
     argument is small enough for the series (beta_r near 90 deg)."""
     hw = _waves()
@@ -74,10 +84,8 @@ def test_hull_motion_is_hull_factors_and_the_weighted_sums(psis):
     cp, sp = np.cos(psis), np.sin(psis)
     cbr = math.cos(beta) * cp + math.sin(beta) * sp
     sbr = math.sin(beta) * cp - math.cos(beta) * sp
-    got = hw.hull_motion(times, cbr, sbr, L, B)
+    got = _hull_motion(hw, times, np.atleast_1d(cbr), np.atleast_1d(sbr), L, B)
     _assert_hull_close(hw, got, times, cbr, sbr, L, B)
-    # sin theta handed in (the plant's phasors) is the same as computed here
-    assert hw.hull_motion(times, cbr, sbr, L, B, hw.sin_theta(times)) == got or len(times) == 1
 
 
 @pytest.mark.parametrize("sbr", [0.0, 1e-300, -1e-5, 2e-3, -0.02, 0.03, 0.5])
@@ -91,10 +99,10 @@ def test_hull_motion_small_arguments(sbr):
     for times in ([40.0], [40.0, 40.025, 40.05]):
         sb = [sbr * (1.0 + 0.1 * j) for j in range(len(times))]
         cbr = [-math.sqrt(1.0 - v * v) for v in sb]  # a direction: cos^2 + sin^2 = 1 (the interpolant takes its angle)
-        _assert_hull_close(hw, hw.hull_motion(times, cbr, sb, L, B), times, cbr, sb, L, B)
-        _assert_hull_close(hw, hw.hull_motion(times, sb, cbr, L, B), times, sb, cbr, L, B)
+        _assert_hull_close(hw, _hull_motion(hw, times, cbr, sb, L, B), times, cbr, sb, L, B)
+        _assert_hull_close(hw, _hull_motion(hw, times, sb, cbr, L, B), times, sb, cbr, L, B)
     # a zero beam: every v is 0
-    _assert_hull_close(hw, hw.hull_motion([40.0], [0.6], [0.8], L, 0.0), [40.0], [0.6], [0.8], L, 0.0)
+    _assert_hull_close(hw, _hull_motion(hw, [40.0], [0.6], [0.8], L, 0.0), [40.0], [0.6], [0.8], L, 0.0)
 
 
 def test_hull_interpolant_over_all_directions_and_its_bound():
@@ -146,68 +154,6 @@ def test_sinc_g_series_is_sinc_and_g_to_rounding(u):
         tol = (4 if abs(x) < 1.0 else 8) * EPS
         assert abs(sinc_got - float(sinc)) <= tol, (x, sinc_got, float(sinc))
         assert abs(g_got - float(g)) <= tol, (x, g_got, float(g))
-
-
-def test_step_sums_are_the_sums_and_the_held_phasors_stay_exact():
-    """HarmonicWaves.step_sums: the rows of sums() at the stage times to the phasors' error
-    plus the summation bound, and its phasors, rotated by exp(i omega h) from step to step and evaluated exactly every
-    PHASE_REANCHOR steps, within their error bound of the exact exp(i theta(t)) over the
-    40 000 steps of a 2000 s run: 2 (omega_max t + 2 pi) eps (the exact phases' own rounding,
-    at the anchor and at t) + PHASE_REANCHOR (omega_max 5e-13 s + 4 eps) (each rotation: the
-    offset key's rounding to 1e-12 s, the complex product)."""
-    from fmus.vessel_plant.waves import PHASE_REANCHOR
-
-    hw = HarmonicWaves(1.0 / 30.0, 0.9 * math.sqrt(30.0), 3.3, 100, 0.5, 3.0, seed=1)  # Case 1's sea
-    w_max = float(hw.w.max())
-    bound = 2.0 * (w_max * 2000.0 + 2.0 * math.pi) * EPS + PHASE_REANCHOR * (w_max * 5e-13 + 4.0 * EPS)
-    abs_a, abs_ak = float(np.sum(hw.a)), float(np.sum(hw.ak))
-    worst, exact_anchor = 0.0, 0
-    for j in range(40000):
-        t0, t1 = j * 0.05, (j + 1) * 0.05
-        times = [t0, 0.5 * (t0 + t1), t1]
-        rows, z, n_rot = hw.step_sums(times)
-        if j % 997 == 0 or j < 3:
-            ref = hw.sums(times)
-            tol = bound + (hw.n + 16) * EPS  # the phasors' error, the summation's rounding
-            np.testing.assert_allclose(rows[0], ref[0], rtol=0, atol=tol * abs_a)
-            np.testing.assert_allclose(rows[1], ref[1], rtol=0, atol=tol * abs_a)
-            np.testing.assert_allclose(rows[2], ref[2], rtol=0, atol=tol * abs_ak)
-        if j % 50 == 0 or j > 39900:
-            worst = max(worst, float(np.max(np.abs(z - hw.phasor(t1)))))
-        exact_anchor += n_rot == 0
-        hw.hold_phase(t1, z, n_rot)
-    assert worst <= bound, (worst, bound)
-    assert exact_anchor == 40000 // PHASE_REANCHOR  # re-anchored on schedule
-    # a step that does not start at the held time starts from the exact phases
-    rows, z, n_rot = hw.step_sums([1.0, 1.025, 1.05])
-    assert n_rot == 1 and np.max(np.abs(z - hw.phasor(1.05))) <= bound
-
-
-def test_thruster_evaluate_settled_branch_is_the_general_formula():
-    """ThrusterBank.evaluate: a thruster already at its target angle over the whole step uses
-    one moment arm x sin a - y cos a for every offset; the general per-offset formula
-    (T1)-(T3) gives the same doubles."""
-    from fmus.vessel_plant.thrusters import ThrusterBank
-
-    rng = np.random.default_rng(8)
-    for _ in range(300):
-        bank = ThrusterBank(rng.normal(size=3), rng.normal(size=3), [2.0, 2.0, 2.0], [True, True, False],
-                            [0.0, 0.0, 1.5], 0.3, 1.0, 0)
-        bank.f = rng.uniform(-2.0, 2.0, 3).tolist()
-        bank.alpha = rng.uniform(-math.pi, math.pi, 3).tolist()
-        settle = rng.random() < 0.5
-        ac = bank.alpha if settle else rng.uniform(-math.pi, math.pi, 3).tolist()
-        plan = bank.plan(rng.uniform(-3.0, 3.0, 3).tolist(), ac, [False, False, rng.random() < 0.3])
-        s = [0.0, 0.025, 0.05]
-        X, Y, N, f_end, a_end = bank.evaluate(plan, s)
-        for k, sk in enumerate(s):
-            want = [0.0, 0.0, 0.0]
-            for (f0, fc, a0, sg, mag), xi, yi in zip(plan, bank.x, bank.y):
-                f = fc + (f0 - fc) * math.exp(-sk / 0.3)
-                a = a0 + sg * mag if sk >= mag / 1.0 else a0 + sg * 1.0 * sk
-                c, sn = math.cos(a), math.sin(a)
-                want = [want[0] + f * c, want[1] + f * sn, want[2] + f * (xi * sn - yi * c)]
-            assert [X[k], Y[k], N[k]] == want
 
 
 # ---------------------------------------------------------------------------

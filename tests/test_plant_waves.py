@@ -10,6 +10,7 @@ from scipy.signal import welch
 
 from fmus.vessel_plant.model import VesselPlant
 from fmus.common.errors import ParameterError
+from tests.oracles import harmonic_sums
 from fmus.vessel_plant.waves import HarmonicWaves, LinearWaveModel, hull_factors, jonswap, response_spectra
 
 W0_FULL, HS_FULL, SCALE = 0.9, 1.0, 30.0
@@ -126,7 +127,7 @@ def test_harmonic_variance_many_seeds_and_unscaled_interpretation():
     vars_ = []
     for seed in range(5):
         hw = HarmonicWaves(HS_FULL, W0_FULL, 3.3, 100, 0.5, 3.0, seed)
-        x = np.concatenate([hw.sums(t[i:i + 500])[1] for i in range(0, len(t), 500)])
+        x = np.concatenate([harmonic_sums(hw, t[i:i + 500])[1] for i in range(0, len(t), 500)])
         vars_.append(np.var(x))
         f, S = welch(x, fs=4.0, nperseg=4096)
         assert abs(2 * math.pi * f[np.argmax(S)] - W0_FULL) < 0.1 * W0_FULL
@@ -143,7 +144,7 @@ def test_no_repeat_period():
     dw = 2.5 * W0_MOD / 100
     Tr = 2 * math.pi / dw
     t = np.linspace(0.0, 60.0, 1201)
-    a, b = hw.sums(t)[1], hw.sums(t + Tr)[1]
+    a, b = harmonic_sums(hw, t)[1], harmonic_sums(hw, t + Tr)[1]
     assert np.corrcoef(a, b)[0, 1] < 0.5
 
 
@@ -242,7 +243,7 @@ def test_slow_drift_mean_equals_mean_drift():
     """The slowly varying drift A(t)^2/<A^2> averages to the mean drift (long record)."""
     hw = HarmonicWaves(HS_MOD, W0_MOD, 3.3, 100, 0.5, 3.0, 3)
     t = np.arange(0.0, 4000.0, 0.1)
-    S = np.concatenate([hw.sums(t[i:i + 1000]) for i in range(0, len(t), 1000)], axis=1)
+    S = np.concatenate([harmonic_sums(hw, t[i:i + 1000]) for i in range(0, len(t), 1000)], axis=1)
     fac = (S[0] ** 2 + S[1] ** 2) / hw.a2_mean
     assert np.mean(fac) == pytest.approx(1.0, rel=0.05)
     assert np.std(fac) > 0.3  # it does vary (wave groups)

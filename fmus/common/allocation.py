@@ -108,7 +108,7 @@ ALLOCATION = np.dtype([
     ("alpha", "f8", (MAX_THRUSTERS,)),  # rad
     ("co", "f8", (MAX_THRUSTERS,)),  # 1: cos and sin of the angle commands
     ("si", "f8", (MAX_THRUSTERS,)),
-    ("T", "f8", (3 * MAX_THRUSTERS,)),  # T(alpha) of (6), 3 x n row-major
+    ("t_alpha", "f8", (3 * MAX_THRUSTERS,)),  # T(alpha) of (6), 3 x n row-major
     ("tau_ach", "f8", (3,)),  # N, N, N.m: T(alpha) thrust
     ("unmet", "f8", (3,)),  # N, N, N.m: tau_c - tau_ach
     ("feasible", "?"),  # |unmet_i| <= feas_i
@@ -223,7 +223,7 @@ def allocate(a, pat, t0, t1, t2, alpha_prev, w, use_z):
         return NEED_CONSTRAINED
     commands(a, pat, alpha_prev, w)
     n = a.n
-    T = w.T[:3 * n]  # rows (cos a_i), (sin a_i), (x_i sin a_i - y_i cos a_i), (6)
+    T = w.t_alpha[:3 * n]  # rows (cos a_i), (sin a_i), (x_i sin a_i - y_i cos a_i), (6)
     for i in range(n):
         T[i], T[n + i], T[2 * n + i] = w.co[i], w.si[i], a.x[i] * w.si[i] - a.y[i] * w.co[i]
     r = w.r

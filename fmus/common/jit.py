@@ -29,9 +29,11 @@ r.field``. :func:`record` makes the argument: compiled, a 1-element structured a
 (``np.zeros(1, dtype)``; numba compiles field access on it, and unboxes it about as fast as a
 plain array); interpreted, a 1-element list holding a :class:`Record`, a plain object with the
 same fields (scalars as Python numbers, sub-arrays as numpy arrays). Why not the structured
-array viewed as ``np.recarray`` there: numpy's record attribute access is Python code, about
-3 us a field on this machine, against 40 ns for an attribute; a plant step reads some hundred
-fields. :func:`fields` gives a model's own Python code attribute access to either form.
+array viewed as ``np.recarray`` there: numpy's record attribute access is Python code, 30 to 60
+times the cost of an attribute (4-6 us against 0.1-0.15 us a field, measured on this loaded
+machine), and a plant step reads and writes some hundred fields. :func:`fields` gives a model's
+own Python code attribute access to either form, :func:`plain` the form a plain-Python helper
+reads.
 
 Why a cache of our own: numba's ``cache=True`` files the compiled code next to the *path* of
 the source file (``__pycache__``, or under ``NUMBA_CACHE_DIR`` by a hash of that path). An FMU
@@ -429,6 +431,28 @@ def record(dtype: np.dtype, compiled: bool, values: dict | None = None, n: int =
     return arg
 
 
+def get(arg, name: str, k: int = 0):
+    """Field ``name`` of element k of a record argument of :func:`record` (a scalar, or a view of a
+    sub-array field): fast in both forms (:func:`fields` makes a ``np.record`` view, which costs
+    milliseconds to make and microseconds a field)."""
+    return getattr(arg[k], name) if isinstance(arg, list) else arg[name][k]
+
+
+def put(arg, name: str, value, k: int = 0) -> None:
+    """Set scalar field ``name`` of element k of a record argument of :func:`record`."""
+    if isinstance(arg, list):
+        setattr(arg[k], name, value)
+    else:
+        arg[name][k] = value
+
+
+def plain(arg):
+    """A record argument of :func:`record` as the plain-Python form of a kernel reads it: a list of
+    Records as it is, a structured array viewed as ``np.recarray`` (its elements' attribute
+    access is slow, so this is for one-off calls of a helper on a compiled model's records)."""
+    return arg if isinstance(arg, list) else arg.view(np.recarray)
+
+
 def fields(arg, k: int = 0):
     """Attribute access to element k of a record argument of :func:`record` from Python: the
     :class:`Record`, or a ``np.record`` view of the structured array (reads and writes go to
@@ -439,4 +463,4 @@ def fields(arg, k: int = 0):
 
 
 __all__ = ["njit", "helper", "interpreted", "enabled", "status", "cache_root", "cache_key", "closure",
-           "compiled_signatures", "python_host", "record", "fields", "Record", "cache_counts"]
+           "compiled_signatures", "python_host", "record", "fields", "get", "put", "plain", "Record", "cache_counts"]

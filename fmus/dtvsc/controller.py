@@ -279,10 +279,9 @@ class DtvscController:
             _, Bs, owner, cap = hit
             tau = out[K.OUT_TAU_C:K.OUT_TAU_C + 3].copy()
             m = len(cap)
-            wr = jit.fields(w)
-            y, stage = self.alloc._constrained(tau, tau / self.alloc.scale, wr.y[:m].copy(), Bs, owner)
-            wr.z[:m] = cap * y
-            wr.stage = stage
+            y, stage = self.alloc._constrained(tau, tau / self.alloc.scale, jit.get(w, "y")[:m].copy(), Bs, owner)
+            jit.get(w, "z")[:m] = cap * y
+            jit.put(w, "stage", stage)
             kernel(ctl, pat, xs, cur, w, out, a0, a1, a2, b0, b1, b2, c0, c1, c2, True)
         self._cur = 1 - cur
         self.k += 1
@@ -298,23 +297,21 @@ class DtvscController:
 
     def state(self) -> dict:
         """The state after the last sample (:data:`.kernels.STATE` fields as lists; for tests)."""
-        x = jit.fields(self._xs, self._cur)
-        return {name: np.asarray(getattr(x, name)).tolist() for name in K.STATE.names}
+        return {name: np.asarray(jit.get(self._xs, name, self._cur)).tolist() for name in K.STATE.names}
 
     def set_state(self, state: dict) -> None:
         """Make ``state`` (as :meth:`state` gives it) the current state (for tests)."""
-        x = jit.fields(self._xs, self._cur)
         for name, v in state.items():
             if K.STATE.fields[name][0].shape:
-                getattr(x, name)[...] = v
+                jit.get(self._xs, name, self._cur)[...] = v
             else:
-                setattr(x, name, v)
+                jit.put(self._xs, name, v, self._cur)
         self.k = int(state["k"])
 
     @property
     def stage(self) -> int:
         """The allocation stage of the last sample (0 none working, 1-4, allocation.py)."""
-        return int(jit.fields(self._w).stage)
+        return int(jit.get(self._w, "stage"))
 
     def step(self, eta_hat, nu_hat, eta_ref, failed=None) -> ControllerOutput:
         """One sample from the inputs at t (see module doc). eta_hat, eta_ref:

@@ -42,17 +42,12 @@ whatever the communication step, and time is never accumulated (grid times are j
 Thrusters are evaluated in closed form at the RK4 stage times (thrusters.py); the drift
 force, bias (piecewise linear between grid knots) likewise.
 
-A step is atomic: everything is computed in locals and committed at the end, after a
-finiteness check; an exception leaves the model unchanged.
-
-Compiled path (kernels.py, when fmus.common.jit compiles kernels): the same step in one
-compiled call on preallocated arrays, chosen once at construction (``jit``) for the
-configurations it covers (wave modes 0 and 1, no bias, no wind); the others, and every
-host without numba, run the interpreted step below, which stays the reference. In the
-compiled path every array of the kernel is a section of one float64 and one int64 array (the
-pool, kernels.py plant_step), the state included: t, j, x, the thrusters' f and alpha and the
-sensors' value, count and next_k are read from it when asked for (CompiledVesselPlant), not
-published after each step. The FMU hands its input list to ``step_inputs`` as it is.
+The step is one kernel, kernels.py ``plant_step``: compiled by numba where it is available
+(fmus/common/jit.py), else the same source as plain Python; this module holds the parameters,
+builds the kernel's records and tables, supplies what the kernel asks for (sum matrices, hull
+windows and noise rows, made by numpy) and reads the state back when asked. A step is atomic:
+the kernel writes the state only once the step has succeeded, after a finiteness check; an
+exception leaves the model unchanged. The FMU hands its input list to ``step_inputs`` as it is.
 """
 from __future__ import annotations
 
@@ -61,11 +56,10 @@ import struct
 
 import numpy as np
 
+from ..common import jit as _jit
 from ..common.errors import InputError, ParameterError
-from ..common.geometry import wrap_angle
-from ..common.jit import enabled as _jit_enabled
 from ..common.vessel import MAX_THRUSTERS, VesselParams
-from . import kernels as _k
+from . import kernels as K
 from . import rng as _rng
 from .params import check_ranges, default_params
 from .sensors import Sensor
@@ -73,7 +67,7 @@ from .thrusters import ThrusterBank
 from .waves import G, HULL_WINDOWS, HarmonicWaves, LinearWaveModel, check_hull, drift_transfer
 from .wind import Wind
 
-EPS_T = 1e-9  # s, nodes closer than this are one node
+EPS_T = K.EPS_T  # s, nodes closer than this are one node
 
 OUTPUT_NAMES: list[str] = (
     ["eta_m.n", "eta_m.e", "eta_m.psi", "pos.count", "head.count"]
@@ -88,22 +82,17 @@ OUTPUT_NAMES: list[str] = (
     + [f"b.{k}" for k in ("n", "e", "psi")]
     + ["wave.zeta"]
 )
+if (len(OUTPUT_NAMES) != K.O_LEN or OUTPUT_NAMES.index("tau_env.X") != K.O_TAU_ENV
+        or OUTPUT_NAMES.index("thrust[1]") != K.O_THRUST or K.L_THR != MAX_THRUSTERS):
+    raise ImportError("fmus/vessel_plant/kernels.py's output layout does not match OUTPUT_NAMES")
 
-
-#: nodes per step the compiled path's work arrays hold at first (grown on demand)
+#: nodes per step the work tables hold at first (grown on demand)
 JIT_NODES = 4
-#: offset patterns of the harmonic sums the compiled path keeps (HarmonicWaves.sum_matrix)
+#: offset patterns of the harmonic sums the tables keep (HarmonicWaves.sum_matrix)
 JIT_SUM_SLOTS = 4
-#: the pool's sections (kernels.py F_* and G_* order) and their dimensions
-_J_FLOAT = ("par", "thr", "waves", "st", "st2", "inp", "out", "zc", "zn", "mc", "wk", "hullK", "noise_p", "noise_h")
-_J_INT = ("iw", "mk", "hullm")
-_J_NDIM = {"par": 1, "thr": 2, "waves": 2, "st": 1, "st2": 1, "inp": 1, "out": 1, "zc": 1, "zn": 1, "mc": 3,
-           "wk": 2, "hullK": 3, "noise_p": 2, "noise_h": 2, "iw": 1, "mk": 2, "hullm": 2}
-_J_VIEWS = frozenset(["_j" + k for k in _J_NDIM] + ["_jin_at"])
-_PACK_INP = struct.Struct(f"{_k.I_LEN}d").pack_into  # the inputs into the pool's section inp
-_plant_step = _k.plant_step
-if _k.L_THR != MAX_THRUSTERS or _k.N_F != len(_J_FLOAT) or _k.N_G != len(_J_INT):
-    raise ImportError("fmus/vessel_plant/kernels.py does not match model.py (L_THR, the pool's sections)")
+_PACK_INP = struct.Struct(f"{K.I_LEN}d").pack_into  # the inputs into the pool's section inp
+_STEP = {True: K.plant_step, False: _jit.interpreted(K.plant_step)}  # compiled or plain Python
+_VIEWS = ("_inp", "_out", "_args", "_tv")  # views of the pools and the kernel's arguments (made again after a copy)
 
 
 def _split_inputs(inputs):
@@ -113,12 +102,18 @@ def _split_inputs(inputs):
     return inputs[0:M], inputs[M:2 * M], inputs[2 * M:3 * M], pdo, hdo, (on, oe), cs, cd
 
 
+def _column(table, name: str, n: int) -> list:
+    """Field ``name`` of the first n records of a kernel table (either form), as a list."""
+    if isinstance(table, list):
+        return [getattr(r, name) for r in table[:n]]
+    return table[name][:n].tolist()
+
+
 class VesselPlant:
     """The plant. ``params``: FMI-named parameter values overriding the defaults
     (``params.default_params()``), e.g. ``VesselPlant({"nonlinear": False})``.
-    ``jit``: False keeps the interpreted step even where the compiled one is available."""
-
-    jit = False  # the compiled path (kernels.py) is used
+    ``jit``: False runs the kernel as plain Python even where numba compiles it; ``self.jit``
+    says whether it is compiled."""
 
     def __init__(self, params: dict | None = None, jit: bool = True):
         p = default_params()
@@ -144,17 +139,14 @@ class VesselPlant:
             raise ParameterError("'m_rb', 'x_g', 'I_z': added mass M_A = M - M_RB is not positive semi-definite "
                                  "(rigid-body mass/inertia larger than the total M)")
         self.M_RB, self.M_A = M_RB, M_A
-        Mi = np.linalg.inv(M)
-        self._mi = [float(x) for x in Mi.ravel()]
-        self._d = [float(x) for x in D.ravel()]
         self._nl = (kM * m, xg, float(M_A[0, 0]), float(M_A[1, 1]), 0.5 * float(M_A[1, 2] + M_A[2, 1]),
                     kD * float(p["dnl.X_uu"]), kD * float(p["dnl.Y_vv"]), kD * float(p["dnl.N_rr"]))
         self.dt = float(p["dt"])
         self.seed = int(p["seed"])
 
         # thrusters
-        self.thr = ThrusterBank(vp.x, vp.y, vp.f_max, vp.azimuth, vp.alpha0, p["thr.T"], p["thr.slew"],
-                                p["thr.fail_mode"])
+        self._bank = ThrusterBank(vp.x, vp.y, vp.f_max, vp.azimuth, vp.alpha0, p["thr.T"], p["thr.slew"],
+                                  p["thr.fail_mode"])
         self.n_thr = vp.n_thrusters
 
         # sea state: full scale -> model scale
@@ -198,459 +190,236 @@ class VesselPlant:
         self.bias_on = bool(p["bias.enable"])
         self._bsd = [math.sqrt(float(p[f"bias.q.{k}"]) * self.dt) for k in ("n", "e", "psi")]
         self._bnoise = _rng.KeyedNormal(self.seed, _rng.STREAM_BIAS, 3)
-        self.b_knot = [float(p[f"bias.b0.{k}"]) for k in ("n", "e", "psi")] if self.bias_on else [0.0, 0.0, 0.0]
+        b0 = [float(p[f"bias.b0.{k}"]) for k in ("n", "e", "psi")] if self.bias_on else [0.0, 0.0, 0.0]
 
-        # state
-        self.t = 0.0  # s, canonical time
-        self.j = 0  # grid index with j dt <= t < (j+1) dt
-        self.x = [float(p["eta0.n"]), float(p["eta0.e"]), float(p["eta0.psi"]),
-                  float(p["nu0.u"]), float(p["nu0.v"]), float(p["nu0.r"])]
-        wf0 = self._wf_at([0.0], [self.x[2]], self.lin.x if self.lin else None, None, 0)[0]
-        eta0 = self._eta_total(self.x, wf0)
-        self.pos = Sensor(p["pos.rate"], p["pos.std"], 2, self.seed, _rng.STREAM_POS, eta0[:2])
-        self.head = Sensor(p["head.rate"], p["head.std"], 1, self.seed, _rng.STREAM_HEAD, [eta0[2]])
-        self._out = self._outputs(0.0, self.x, wf0, self.harm_sums([0.0])[:, 0].tolist() if self.harm else None,
-                                  self.b_knot, (0.0, 0.0, 0.0),
-                                  self.wind.pressure([0.0])[0] if self.wind.active else None)
-        self.jit = bool(jit) and self.jit_covers() and _jit_enabled()
-        if self.jit:
-            self._jit_setup()
-            self._jit_state_views()
+        self.pos = _SensorState(self, "pos", p["pos.rate"], p["pos.std"], 2, self.seed, _rng.STREAM_POS)
+        self.head = _SensorState(self, "head", p["head.rate"], p["head.std"], 1, self.seed, _rng.STREAM_HEAD)
+        self.jit = bool(jit) and _jit.enabled()
+        self._records(b0, [float(p["eta0.n"]), float(p["eta0.e"]), float(p["eta0.psi"]),
+                           float(p["nu0.u"]), float(p["nu0.v"]), float(p["nu0.r"])])
+        self.thr = _ThrusterState(self, self._bank)
+        # the outputs at t = 0 (the sensors hold the truth there): the kernels' helper, as plain Python
+        plain = [_jit.plain(a) for a in (self._par, self._st, self._lay)]
+        self._run(lambda: K.plant_outputs_at_start(*plain, self._fp, self._ip, *map(_jit.plain, self._work())), 0.0,
+                  None)
+        self._out_l = self._result()
 
-    # ------------------------------------------------------------ compiled path (kernels.py)
-    def jit_covers(self) -> bool:
-        """Whether the compiled step covers this configuration (kernels.py module doc)."""
-        return self.wave_mode in (0, 1) and not self.bias_on and not self.wind.active
-
-    def _jit_setup(self) -> None:
-        """The kernel's arrays from the state just built (constants, state, tables, work)."""
-        K = _k
-        par = np.zeros(K.P_LEN)
-        par[K.P_DT], par[K.P_RP], par[K.P_RH] = self.dt, self.pos.rate, self.head.rate
-        par[K.P_SDP], par[K.P_SDH] = self.pos.std, self.head.std
-        par[K.P_MI:K.P_MI + 9] = self._mi
-        par[K.P_D:K.P_D + 9] = self._d
-        par[K.P_NL:K.P_NL + 8] = self._nl
-        par[K.P_NONLIN], par[K.P_DRIFT], par[K.P_SLOW] = self.nonlinear, self.drift_on, self.drift_slow
-        par[K.P_HARM], par[K.P_MODE], par[K.P_POINT] = self.harm is not None, self.wave_mode, self._point_body
-        par[K.P_CB], par[K.P_SB] = self._cb, self._sb
-        par[K.P_KX:K.P_KN + 1] = self._drift
-        par[K.P_A2] = self.harm.a2_mean if self.harm is not None else 1.0
-        par[K.P_RX:K.P_RPSI + 1] = self.rao
-        par[K.P_RAMP] = self.ramp
-        thr = self.thr
-        par[K.P_TF], par[K.P_SLEW], par[K.P_FMODE] = thr.T_f, thr.slew, thr.fail_mode
-        par[K.P_BLOCK] = _rng.BLOCK
-        n_thr = self.n_thr
-        tp = np.zeros((K.T_ROWS, n_thr))
-        tp[K.T_X], tp[K.T_Y], tp[K.T_FM], tp[K.T_AZ], tp[K.T_A0] = thr.x, thr.y, thr.f_max, thr.azimuth, thr.alpha0
+    # ------------------------------------------------------------ the kernel's records and tables
+    def _records(self, b0: list, x0: list) -> None:
+        """The kernel's records (kernels.py PARAMS, STATE) and tables, from the parameters."""
+        c = self.jit
         hw = self.harm
-        rows = 2
+        bank = self._bank
+        lin = self.lin
+        par = {
+            "dt": self.dt, "pos_rate": self.pos.rate, "head_rate": self.head.rate, "pos_std": self.pos.std,
+            "head_std": self.head.std, "Minv": np.linalg.inv(self.M), "D": self.D, "nonlinear": self.nonlinear,
+            "m_rb": self._nl[0], "x_g": self._nl[1], "a11": self._nl[2], "a22": self._nl[3], "a23": self._nl[4],
+            "X_uu": self._nl[5], "Y_vv": self._nl[6], "N_rr": self._nl[7], "harmonics": hw is not None,
+            "wave_mode": self.wave_mode, "point_body": self._point_body, "cos_beta": self._cb, "sin_beta": self._sb,
+            "rao": self.rao, "drift": self.drift_on, "drift_slow": self.drift_slow, "drift_k": self._drift,
+            "a2_mean": hw.a2_mean if hw is not None else 1.0, "ramp": self.ramp, "block": _rng.BLOCK,
+            "bias": self.bias_on, "bias_sd": self._bsd, "thr": bank.record_values(), "wind": self.wind.record_values(),
+        }
+        if hw is not None and not self._point_body:
+            hi = hw.hull_interpolant(*self.hull)
+            par.update(hull_spacing=hi.spacing, hull_inv_spacing=hi.inv_spacing, hull_inv_half=hi.inv_half)
+        if lin is not None:
+            par.update(lin_ad=lin.ad, lin_ld=lin.ld)
+        pad = [0.0] * (MAX_THRUSTERS - bank.n)
+        st = {"t": 0.0, "j": 0, "x": x0, "pos_next": 1, "head_next": 1, "thr_f": bank.f0 + pad,
+              "thr_alpha": bank.alpha_start + pad, "z_time": math.nan, "b_knot": b0,
+              "lin_x": lin.x if lin is not None else [0.0] * 6, "pos_block": -1, "head_block": -1, "bias_block": -1,
+              "lin_block": -1}
+        self._par = _jit.record(K.PARAMS, c, par)
+        self._st = _jit.record(K.STATE, c, st)
         if hw is not None:
             waves = np.ascontiguousarray(np.vstack((hw.w, hw.phi, hw.a, hw.ak)))
-            if not self._point_body:
-                hi = hw.hull_interpolant(*self.hull)
-                par[K.P_SPACING], par[K.P_INVSP], par[K.P_INVHALF] = hi.spacing, hi.inv_spacing, hi.inv_half
-                rows = 2 * hi.n1
+            rows = 2 * hw.hull_interpolant(*self.hull).n1 if not self._point_body else 2
         else:
-            waves = np.zeros((4, 1))
+            waves, rows = np.zeros((4, 0)), 2
         n = waves.shape[1]
-        st = np.zeros(K.S_F + 2 * n_thr)
-        st[K.S_T], st[K.S_J] = self.t, self.j
-        st[K.S_X:K.S_X + 6] = self.x
-        st[K.S_PNEXT], st[K.S_PCNT], st[K.S_PVAL:K.S_PVAL + 2] = self.pos.next_k, self.pos.count, self.pos.value
-        st[K.S_HNEXT], st[K.S_HCNT], st[K.S_HVAL] = self.head.next_k, self.head.count, self.head.value[0]
-        st[K.S_ZT], st[K.S_ZROT] = math.nan, 0.0  # no phasors held yet
-        st[K.S_F:K.S_F + n_thr] = thr.f
-        st[K.S_F + n_thr:] = thr.alpha
-        iw = np.zeros(K.I_IW, dtype=np.int64)
-        iw[K.I_PBLK] = iw[K.I_HBLK] = -1
         q = 2 * JIT_NODES + 1
-        self._jit_pack({
-            "par": par, "thr": tp, "waves": waves, "st": st, "st2": st.copy(), "inp": np.zeros(K.I_LEN),
-            "out": np.zeros(len(OUTPUT_NAMES)), "zc": np.zeros(2 * n), "zn": np.zeros(2 * n),
-            "mc": np.zeros((JIT_SUM_SLOTS, 3 * q + 1, 2 * n)), "wk": np.zeros((K.W_ROWS, q)),
-            "hullK": np.zeros((HULL_WINDOWS, rows, n)),  # windows of HullInterpolant.coefficients
-            "noise_p": np.zeros((_rng.BLOCK, 2)), "noise_h": np.zeros((_rng.BLOCK, 1)),
-            "iw": iw, "mk": np.zeros((JIT_SUM_SLOTS, q + 1), dtype=np.int64),
-            "hullm": np.full((HULL_WINDOWS, 2), -1, dtype=np.int64),  # their (m, q); q = -1: empty slot
+        self._pack({
+            "inp": np.zeros(K.I_LEN), "out": np.zeros(K.O_LEN), "waves": waves, "zc": np.zeros(2 * n),
+            "zn": np.zeros(2 * n), "sums": np.zeros((JIT_SUM_SLOTS, 3 * q + 1, 2 * n)),
+            "hull": np.zeros((HULL_WINDOWS, rows, n)),  # windows of HullInterpolant.coefficients
+            "noise_pos": np.zeros((_rng.BLOCK, 2)), "noise_head": np.zeros((_rng.BLOCK, 1)),
+            "noise_bias": np.zeros((_rng.BLOCK if self.bias_on else 0, 3)),
+            "noise_wave": np.zeros((_rng.BLOCK if lin is not None else 0, 6)), "gusts": self.wind.gust_table(),
+            "sum_keys": np.zeros((JIT_SUM_SLOTS, q + 1), dtype=np.int64),
+            "hull_keys": np.full((HULL_WINDOWS, 2), -1, dtype=np.int64),  # (window, degree); degree -1: empty slot
         })
-        self._jhull_next = 0  # the hull window replaced next when the table is full
+        self._alloc(JIT_NODES)
+        self._hull_next = 0  # the hull window replaced next when the table is full
 
-    def _jit_pack(self, arrays: dict) -> None:
-        """Lay the kernel's arrays (``arrays``: section name -> array, _J_FLOAT and _J_INT) out in
-        the pool, one float64 and one int64 array (kernels.py plant_step), and make the views."""
-        K = _k
-        fsize = sum(arrays[k].size for k in _J_FLOAT)
-        fp = np.empty(fsize)
-        ip = np.zeros(K.HEADER + sum(arrays[k].size for k in _J_INT), dtype=np.int64)
-        fo, io = 0, K.HEADER
-        for k, name in enumerate(_J_FLOAT + _J_INT):
-            a = arrays[name]
-            o = fo if k < K.N_F else io
-            ip[4 * k:4 * k + 4] = (o, *a.shape, *(1,) * (3 - a.ndim))
-            if k < K.N_F:
-                fp[o:o + a.size] = a.ravel()
-                fo += a.size
-            else:
-                ip[o:o + a.size] = a.ravel()
-                io += a.size
-        self._jfp, self._jip = fp, ip
-        self._jit_views()
+    def _alloc(self, nodes: int) -> None:
+        """Work tables for up to ``nodes`` nodes per step (the sum-matrix table emptied if it changes)."""
+        c, q = self.jit, 2 * nodes + 1
+        self._stages = _jit.record(K.STAGE, c, n=q)
+        self._nodes = _jit.record(K.NODE, c, n=nodes)
+        self._knots = _jit.record(K.KNOT, c, n=nodes + 2)
+        sums = self._table("sums")
+        if sums.shape[1] != 3 * q + 1:
+            self._pack({**self._tables(), "sums": np.zeros((JIT_SUM_SLOTS, 3 * q + 1, sums.shape[2])),
+                        "sum_keys": np.zeros((JIT_SUM_SLOTS, q + 1), dtype=np.int64)})
+        self._views()
 
-    def _jit_views(self) -> None:
-        """The model's views of the pool's sections (attributes _j<section>); made again after
-        a copy or an unpickling (__setstate__), since a copied view is no longer a view."""
-        fp, ip = self._jfp, self._jip
-        for k, name in enumerate(_J_FLOAT + _J_INT):
-            o, a, b, c = ip[4 * k:4 * k + 4].tolist()
-            src = fp if k < _k.N_F else ip
-            shape = (a, b, c)[:_J_NDIM[name]]
-            setattr(self, "_j" + name, src[o:o + a * b * c].reshape(shape))
-        self._jin_at = 8 * int(ip[4 * _k.F_INP])  # byte offset of the inputs in fp (struct.pack_into)
+    def _work(self) -> tuple:
+        return self._stages, self._nodes, self._knots
 
-    def _jit_state_views(self) -> None:
-        """From here on t, j, x, the sensors' next_k, count and value and the thrusters' f and
-        alpha are read from (and written to) the kernel's state array: the classes below, the
-        same values and types as the interpreted path's attributes, made when they are read."""
-        for name in ("t", "j", "x"):
-            del self.__dict__[name]
-        self.__class__ = CompiledVesselPlant
-        for sensor, at, width in ((self.pos, _k.S_PNEXT, 2), (self.head, _k.S_HNEXT, 1)):
-            for name in ("next_k", "count", "value"):
-                del sensor.__dict__[name]
-            sensor.__class__ = _SensorState
-            sensor._plant, sensor._at, sensor._width = self, at, width
-        for name in ("f", "alpha"):
-            del self.thr.__dict__[name]
-        self.thr.__class__ = _ThrusterState
-        self.thr._plant = self
+    def _pack(self, tables: dict) -> None:
+        """Lay the tables (name -> array, kernels.py FLOAT_TABLES and INT_TABLES) out in the two pools
+        and describe them in the LAYOUT record."""
+        fsize = sum(tables[k].size for k in K.FLOAT_TABLES)
+        fp, ip = np.zeros(fsize), np.zeros(sum(tables[k].size for k in K.INT_TABLES), dtype=np.int64)
+        lay = {}
+        for names, pool in ((K.FLOAT_TABLES, fp), (K.INT_TABLES, ip)):
+            o = 0
+            for name in names:
+                a = tables[name]
+                pool[o:o + a.size] = a.ravel()
+                lay[name] = {"at": o, "dims": (*a.shape, *(1,) * (3 - a.ndim))}
+                o += a.size
+        self._fp, self._ip = fp, ip
+        self._lay = _jit.record(K.LAYOUT, self.jit, lay)
+        self._sections = {name: (lay[name]["at"], tuple(a.shape)) for name, a in tables.items()}
+        self._views()
 
-    def _jit_arrays(self) -> dict:
-        return {name: getattr(self, "_j" + name) for name in _J_FLOAT + _J_INT}
+    def _views(self) -> None:
+        """The model's views of the pools' tables, and the kernel's arguments."""
+        self._tv = {}
+        for name, (at, shape) in self._sections.items():
+            pool = self._fp if name in K.FLOAT_TABLES else self._ip
+            self._tv[name] = pool[at:at + int(np.prod(shape))].reshape(shape)
+        self._inp, self._out = self._tv["inp"], self._tv["out"]
+        self._inp_at = 8 * self._sections["inp"][0]  # byte offset of the inputs (struct.pack_into)
+        if hasattr(self, "_knots"):
+            self._args = (self._par, self._st, self._lay, self._fp, self._ip, self._stages, self._nodes, self._knots)
+
+    def _table(self, name: str) -> np.ndarray:
+        """Table ``name`` of the pools (a view)."""
+        return self._tv[name]
+
+    def _get(self, name: str):
+        """Field ``name`` of the state record (a scalar, or a view of a sub-array)."""
+        return _jit.get(self._st, name)
+
+    def _put(self, name: str, value) -> None:
+        _jit.put(self._st, name, value)
+
+    def _tables(self) -> dict:
+        return {name: self._table(name) for name in K.FLOAT_TABLES + K.INT_TABLES}
 
     def __getstate__(self):
         """The state without the views of the pool (deepcopy and pickle: the FMU state)."""
-        d = self.__dict__
-        if "_jfp" not in d:
-            return d
-        return {k: v for k, v in d.items() if k not in _J_VIEWS}
+        return {k: v for k, v in self.__dict__.items() if k not in _VIEWS}
 
     def __setstate__(self, d):
         self.__dict__.update(d)
-        if "_jfp" in d:
-            self._jit_views()
+        self._views()
 
-    def _jit_alloc(self, nodes: int) -> None:
-        """Work arrays for up to ``nodes`` nodes per step; the sum-matrix table emptied."""
-        q = 2 * nodes + 1
-        n = self._jwaves.shape[1]
-        self._jit_pack({**self._jit_arrays(), "wk": np.zeros((_k.W_ROWS, q)),
-                        "mc": np.zeros((JIT_SUM_SLOTS, 3 * q + 1, 2 * n)),
-                        "mk": np.zeros((JIT_SUM_SLOTS, q + 1), dtype=np.int64)})
+    @property
+    def t(self) -> float:  # s
+        return float(self._get("t"))
 
-    def _jit_supply(self, status: int, h, args, windows: int) -> None:
+    @property
+    def j(self) -> int:  # grid index
+        return int(self._get("j"))
+
+    @property
+    def x(self) -> list:  # m, m, rad, m/s, m/s, rad/s
+        return np.asarray(self._get("x")).tolist()
+
+    @property
+    def b_knot(self) -> list:  # N, N, N.m
+        return np.asarray(self._get("b_knot")).tolist()
+
+    # ------------------------------------------------------------ what the kernel asks for
+    def _supply(self, status: int, h, args, windows: int) -> None:
         """What the kernel asked for (kernels.py statuses), or the step's error. ``windows``: how
         many hull windows this step has been given before (the table grows rather than evict one
         that the same step needs)."""
-        K, iw = _k, self._jiw
-        req = int(iw[K.I_REQ])
+        req = int(self._get("request"))
         if status == K.NEED_SUMS:
-            key = tuple(int(v) for v in self._jwk[K.W_KEY, :req])
+            key = tuple(int(v) for v in _column(self._stages, "key", req))
             M, rot, q = self.harm.sum_matrix(key)
-            slot = int(iw[K.I_NEXT_SUM])
-            self._jmc[slot, :3 * q] = M
-            self._jmc[slot, 3 * q] = rot.view(np.float64)
-            self._jmk[slot, 0] = q
-            self._jmk[slot, 1:q + 1] = key
-            iw[K.I_NEXT_SUM] = (slot + 1) % JIT_SUM_SLOTS
+            slot = int(self._get("next_sum"))
+            sums, keys = self._table("sums"), self._table("sum_keys")
+            sums[slot, :3 * q] = M
+            sums[slot, 3 * q] = rot.view(np.float64)
+            keys[slot, 0] = q
+            keys[slot, 1:q + 1] = key
+            self._put("next_sum", (slot + 1) % JIT_SUM_SLOTS)
         elif status == K.NEED_WINDOW:
             Kc, q = self.harm.hull_interpolant(*self.hull).coefficients(req)
-            slots = self._jhullm.shape[0]
-            free = np.flatnonzero(self._jhullm[:, 1] < 0)
+            hull, keys = self._table("hull"), self._table("hull_keys")
+            slots = keys.shape[0]
+            free = np.flatnonzero(keys[:, 1] < 0)
             if free.size:
                 slot = int(free[0])
             elif windows >= slots:  # every window held may be needed by this step
-                self._jit_pack({**self._jit_arrays(),
-                                "hullK": np.concatenate((self._jhullK, np.zeros_like(self._jhullK))),
-                                "hullm": np.concatenate((self._jhullm, np.full_like(self._jhullm, -1)))})
+                self._pack({**self._tables(), "hull": np.concatenate((hull, np.zeros_like(hull))),
+                            "hull_keys": np.concatenate((keys, np.full_like(keys, -1)))})
+                hull, keys = self._table("hull"), self._table("hull_keys")
                 slot = slots
             else:  # first in, first out
-                slot = self._jhull_next % slots
-                self._jhull_next = slot + 1
-            self._jhullK[slot, :2 * (q + 1)] = Kc
-            self._jhullm[slot] = (req, q)
-        elif status in (K.NEED_POS_NOISE, K.NEED_HEAD_NOISE):
-            sensor, which = (self.pos, K.I_PBLK) if status == K.NEED_POS_NOISE else (self.head, K.I_HBLK)
-            b0, b1 = req // _rng.BLOCK, int(iw[K.I_REQ_LAST]) // _rng.BLOCK
-            rows = np.concatenate([sensor.noise.block(b) for b in range(b0, b1 + 1)])
-            name = "noise_p" if status == K.NEED_POS_NOISE else "noise_h"
-            held = getattr(self, "_j" + name)
+                slot = self._hull_next % slots
+                self._hull_next = slot + 1
+            hull[slot, :2 * (q + 1)] = Kc
+            keys[slot] = (req, q)
+        elif status in _NOISE:
+            name, block, stream = _NOISE[status]
+            b0, b1 = req // _rng.BLOCK, int(self._get("request_last")) // _rng.BLOCK
+            rows = np.concatenate([stream(self).block(b) for b in range(b0, b1 + 1)])
+            held = self._table(name)
             if held.shape == rows.shape:
                 held[...] = rows
             else:
-                self._jit_pack({**self._jit_arrays(), name: rows})
-            self._jiw[which] = b0
+                self._pack({**self._tables(), name: rows})
+            self._put(block, b0)
         elif status == K.GROW:
-            self._jit_alloc(2 * ((self._jwk.shape[1] - 1) // 2))
+            self._alloc(2 * len(self._nodes))
         elif status == K.BAD_INPUT:
             self._check_inputs(h, *args)
             raise InputError("non-finite input (sum overflows): inputs must be finite")
         elif status == K.NON_FINITE:
-            raise FloatingPointError(f"state became non-finite at t = {self._jst[_k.S_T] + h:g} s: "
-                                     f"{self._jst2[_k.S_X:_k.S_X + 6].tolist()}")
+            raise FloatingPointError(f"state became non-finite at t = {self.t + h:g} s: the RK4 gave a non-finite "
+                                     "position, heading or velocity")
         else:
             raise RuntimeError(f"plant kernel: unknown status {status}")
 
-    def _step_jit(self, h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset, current_speed,
-                  current_dir) -> list:
-        """VesselPlant.step by kernels.plant_step (same inputs, outputs and errors)."""
-        L = _k.L_THR
-        if len(thrust_cmd) != L or len(alpha_cmd) != L or len(failed) != L:  # to L entries (the extra ignored)
-            pad = (0.0,) * L
-            thrust_cmd, alpha_cmd, failed = (*thrust_cmd, *pad)[:L], (*alpha_cmd, *pad)[:L], (*failed, *pad)[:L]
-        try:
-            _PACK_INP(self._jfp, self._jin_at, *thrust_cmd, *alpha_cmd, *failed, pos_dropout, head_dropout,
-                      pos_offset[0], pos_offset[1], current_speed, current_dir, h)
-        except (TypeError, ValueError, struct.error):
-            self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
-            raise
-        status = _plant_step(self._jfp, self._jip)
-        if status:
-            self._run_jit(status, h, (thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir))
-        out = self._jout.tolist()  # the state stays in the pool (CompiledVesselPlant)
-        out[3], out[4] = int(out[3]), int(out[4])
-        self._out = out
-        return out
-
-    def _run_jit(self, status: int, h, args, flat: bool = False) -> None:
-        """After the kernel returned ``status`` (not OK): supply what it asks for and call it
-        again, until it succeeds. ``args``: the inputs as _check_inputs takes them, or (``flat``)
-        the FMU's input list, split only if the kernel refuses it."""
+    def _run(self, call, h, args, status=None) -> None:
+        """call() (the kernel) until it succeeds, supplying what it asks for in between; ``status``:
+        what its first call returned, if made. ``args``: the inputs as _check_inputs takes them, the
+        FMU's input list (a list), or None."""
         windows = 0
-        while status:
-            if status == _k.BAD_INPUT and flat:
+        while True:
+            if status is None:
+                status = call()
+            if not status:
+                return
+            if status == K.BAD_INPUT and isinstance(args, list):
                 tc, ac, fl, _, _, off, cs, cd = _split_inputs(args)
                 args = (tc, ac, fl, off, cs, cd)
-            self._jit_supply(status, h, args, windows)
-            windows += status == _k.NEED_WINDOW
-            status = _plant_step(self._jfp, self._jip)  # a grown table is a new pool
+            self._supply(status, h, args, windows)
+            windows += status == K.NEED_WINDOW
+            status = None
 
-    def step_inputs(self, h: float, inputs) -> list:
-        """step() on the FMU's input list (fmu.py: thrust_cmd, alpha_cmd and thruster_failed with
-        MAX_THRUSTERS entries each, pos.dropout, head.dropout, pos.offset.n, pos.offset.e,
-        current.speed, current.dir): the compiled path packs it as it is."""
-        if not self.jit:
-            return self._step_interp(h, *_split_inputs(inputs))
-        fp = self._jfp
-        try:
-            _PACK_INP(fp, self._jin_at, *inputs, h)
-        except (TypeError, ValueError, struct.error):
-            tc, ac, fl, _, _, off, cs, cd = _split_inputs(inputs)
-            self._check_inputs(h, tc, ac, fl, off, cs, cd)
-            raise
-        status = _plant_step(fp, self._jip)
-        if status:
-            self._run_jit(status, h, inputs, True)
-        out = self._jout.tolist()  # as in _step_jit
+    def _call(self):
+        return _STEP[self.jit](*self._args)
+
+    def _result(self) -> list:
+        out = self._out.tolist()
         out[3], out[4] = int(out[3]), int(out[4])
-        self._out = out
         return out
-
-    # ------------------------------------------------------------ helpers
-    def harm_sums(self, times):
-        return self.harm.sums(times)
-
-    def _wf_at(self, times, psis, lin_x0, lin_knots, j0, S=None, sth=None):
-        """eta_WF (n, e, psi) at node times, with psi_LF at each node for the RAO rotation
-        (S: precomputed harmonic sums at those times, used by the point body only; sth:
-        sin theta_i at those times, used by the finite hull only)."""
-        out = []
-        if self.wave_mode == 1 and self.harm is not None:
-            rx, ry, rp = self.rao
-            hw = self.harm
-            cb, sb = self._cb, self._sb
-            cos, sin = math.cos, math.sin
-            if self._point_body:  # eq. (W3)
-                if S is None:
-                    S = hw.sums(times).tolist()
-                motion = zip(S[1], S[2])
-            else:  # eqs. (W3a), (W3b): every component weighted at each node's beta_r
-                hull_at = hw.hull_interpolant(*self.hull).at
-                motion = hw.node_sin_theta(times) if sth is None else sth
-            for psi, mo in zip(psis, motion):
-                c, s = cos(psi), sin(psi)
-                cbr, sbr = cb * c + sb * s, sb * c - cb * s  # cos, sin beta_r, beta_r = beta - psi
-                d, sl = mo if self._point_body else hull_at(cbr, sbr, mo)
-                xw, yw = rx * cbr * d, ry * sbr * d
-                out.append((c * xw - s * yw, s * xw + c * yw, rp * 2.0 * sbr * cbr * sl))
-        elif self.wave_mode == 2:
-            for t in times:
-                out.append(self._lin_interp(t, lin_x0, lin_knots, j0))
-        else:
-            out = [(0.0, 0.0, 0.0)] * len(times)
-        return out
-
-    def _lin_interp(self, t, x0, knots, j0):
-        """Linear wave output at t from knots j0, j0+1, ... (knots[0] = x0)."""
-        dt = self.dt
-        if knots is None:
-            knots = [x0]
-        q = t / dt - j0
-        jj = int(math.floor(q + 1e-9))
-        w = q - jj
-        if jj >= len(knots) - 1 or w <= 1e-9:
-            jj = min(max(jj, 0), len(knots) - 1)
-            k = knots[jj]
-            return (k[1], k[3], k[5])
-        a, b = knots[jj], knots[jj + 1]
-        return tuple((1 - w) * a[i] + w * b[i] for i in (1, 3, 5))
-
-    @staticmethod
-    def _eta_total(x, wf):
-        return [x[0] + wf[0], x[1] + wf[1], wrap_angle(x[2] + wf[2])]
-
-    def _tau_env(self, psi, F0fac, b):
-        """Drift (W5) + R(psi)^T b (N, N, N.m) in {b} at heading psi (the wind (V3) is added by _outputs)."""
-        c, s = math.cos(psi), math.sin(psi)
-        X = c * b[0] + s * b[1]
-        Y = -s * b[0] + c * b[1]
-        N = b[2]
-        if self.drift_on:
-            cbr = self._cb * c + self._sb * s
-            sbr = self._sb * c - self._cb * s
-            kx, ky, kn = self._drift
-            X += kx * F0fac * cbr
-            Y += ky * F0fac * sbr
-            N -= kn * F0fac * 2.0 * sbr * cbr
-        return X, Y, N
-
-    def _outputs(self, t, x, wf, sums, b, tau, wind_u2=None):
-        eta = self._eta_total(x, wf)
-        F0fac = 1.0
-        if self.drift_on and self.drift_slow and sums is not None:
-            F0fac = (sums[0] ** 2 + sums[1] ** 2) / self.harm.a2_mean
-        te = self._tau_env(x[2], F0fac, b)
-        if wind_u2 is not None:  # the wind force joins the environmental load (V3)
-            w = self.wind.force(wind_u2, math.cos(x[2]), math.sin(x[2]))
-            te = (float(te[0] + w[0]), float(te[1] + w[1]), float(te[2] + w[2]))
-        thr = self.thr
-        pad = [0.0] * (MAX_THRUSTERS - thr.n)
-        pv, hv = self.pos.value, self.head.value
-        # every entry is a Python float already (the inputs are made floats in step), the counts ints
-        return [pv[0], pv[1], hv[0], int(self.pos.count), int(self.head.count), eta[0], eta[1], eta[2],
-                x[0], x[1], wrap_angle(x[2]), wf[0], wf[1], wf[2], x[3], x[4], x[5], *thr.f, *pad,
-                *thr.alpha, *pad, tau[0], tau[1], tau[2], te[0], te[1], te[2], b[0], b[1], b[2],
-                float(sums[0]) if sums is not None else 0.0]  # alpha wrapped at commit
-
-    def outputs(self) -> list:
-        """Output values (OUTPUT_NAMES order) after the last step."""
-        return list(self._out)
-
-    def output_dict(self) -> dict:
-        return dict(zip(OUTPUT_NAMES, self._out))
 
     # ------------------------------------------------------------ step
-    def _plan_nodes(self, t0: float, T: float):
-        """The integration nodes of the step [t0, T] (see the module doc): the grid points
-        j dt, the sensor instants k / f_s and T, merged when closer than EPS_T (the grid, then
-        the sensor value of the time is used). Returns (nodes, j, times): nodes as
-        (t, grid index or -1, position sample k or 0, heading sample k or 0), j the grid
-        index at T, and the RK4 stage times [t0, mid_1, node_1, mid_2, node_2, ...]."""
-        dt = self.dt
-        j, kp, kh = self.j, self.pos.next_k, self.head.next_k
-        rp, rh = self.pos.rate, self.head.rate
-        nodes = []
-        while True:
-            g = (j + 1) * dt
-            tp = kp / rp
-            th = kh / rh
-            tn = min(g, tp, th, T)
-            gh, ph, hh, end = g - tn <= EPS_T, tp - tn <= EPS_T, th - tn <= EPS_T, T - tn <= EPS_T
-            tn = g if gh else (tp if ph else (th if hh else T))
-            nodes.append((tn, j + 1 if gh else -1, kp if ph else 0, kh if hh else 0))
-            if gh:
-                j += 1
-            if ph:
-                kp += 1
-            if hh:
-                kh += 1
-            if end:
-                break
-        times = [t0]
-        prev = t0
-        for nd in nodes:
-            times.append(0.5 * (prev + nd[0]))
-            times.append(nd[0])
-            prev = nd[0]
-        return nodes, j, times
-
-    def _sample_sensors(self, nodes, node_states, sums, lin_knots, j0, pos_dropout, head_dropout, pos_offset,
-                        z_end=None):
-        """Position and heading samples at their nodes (eta = eta_LF + eta_WF at the node,
-        plus keyed Gaussian noise; a dropout keeps the last value and count). Pure: returns
-        (eta_WF at the last node, (pos value, count, next k), (head value, count, next k)).
-        z_end: the phasors exp(i theta_i) at the last node (HarmonicWaves.step_sums)."""
-        m = len(nodes)
-        if m == 1:  # one node (h = dt): the same lists as below, without building them by comprehension
-            nd = nodes[0]
-            sample_idx = [0] if nd[2] or nd[3] else []
-            need, n_times, n_psis = [0], [nd[0]], [node_states[0][2]]
-        else:
-            sample_idx = [q for q in range(m) if nodes[q][2] or nodes[q][3]]
-            need = sample_idx if sample_idx and sample_idx[-1] == m - 1 else sample_idx + [m - 1]  # each node once
-            n_times, n_psis = [nodes[q][0] for q in need], [node_states[q][2] for q in need]
-        wfs = self._wf_at(n_times, n_psis, self.lin.x if self.lin else None, lin_knots, j0,
-                          [[row[2 * q + 2] for q in need] for row in sums]
-                          if sums is not None and self._point_body else None,  # the hull needs each component
-                          [z_end.imag] if z_end is not None and need == [m - 1] else None)
-        wf_nodes = dict(zip(need, wfs))
-        pos, head = self.pos, self.head
-        pos_val, pos_cnt, pos_next = list(pos.value), pos.count, pos.next_k
-        head_val, head_cnt, head_next = list(head.value), head.count, head.next_k
-        for q in sample_idx:
-            _, _, kpos, khead = nodes[q]
-            eta = self._eta_total(node_states[q], wf_nodes[q])
-            if kpos:
-                pos_next = kpos + 1
-                if not pos_dropout:
-                    z = pos.noise.row(kpos)
-                    sd = pos.std
-                    pos_val = [eta[0] + sd * z[0] + pos_offset[0], eta[1] + sd * z[1] + pos_offset[1]]
-                    pos_cnt += 1
-            if khead:
-                head_next = khead + 1
-                if not head_dropout:
-                    z = head.noise.row(khead)
-                    head_val = [wrap_angle(eta[2] + head.std * z[0])]
-                    head_cnt += 1
-        return wf_nodes[m - 1], (pos_val, pos_cnt, pos_next), (head_val, head_cnt, head_next)
-
-    def _bias_knots(self, j0: int, jmax: int, times):
-        """Bias (3) knots j0..jmax (random walk, increments sqrt(q dt) z of the keyed
-        stream) and its piecewise-linear values at the stage times. Pure."""
-        dt, bsd = self.dt, self._bsd
-        bk = [list(self.b_knot)]
-        for jj in range(j0, jmax):
-            z = self._bnoise.row(jj)
-            prevk = bk[-1]
-            bk.append([prevk[0] + bsd[0] * z[0], prevk[1] + bsd[1] * z[1], prevk[2] + bsd[2] * z[2]])
-        BB = []
-        for t in times:
-            q = t / dt - j0
-            jj = min(max(int(math.floor(q + 1e-9)), 0), len(bk) - 2)
-            w = min(max(q - jj, 0.0), 1.0)
-            a, b_ = bk[jj], bk[jj + 1]
-            BB.append((a[0] + w * (b_[0] - a[0]), a[1] + w * (b_[1] - a[1]), a[2] + w * (b_[2] - a[2])))
-        return bk, BB
-
     def _check_inputs(self, h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir):
-        """The thruster inputs padded to n_thrusters; InputError naming any bad input."""
+        """InputError naming any bad input (what the kernel refused, BAD_INPUT)."""
         n_thr = self.n_thr
         tc_ = list(thrust_cmd) + [0.0] * (n_thr - len(thrust_cmd))
         ac_ = list(alpha_cmd) + [0.0] * (n_thr - len(alpha_cmd))
-        fl_ = list(failed) + [False] * (n_thr - len(failed))
-        # one finiteness check for all real inputs; name the culprit only on failure
         if not math.isfinite(sum(tc_[:n_thr]) + sum(ac_[:n_thr]) + current_speed + current_dir
                              + pos_offset[0] + pos_offset[1]):
             named = [(f"thrust_cmd[{i+1}]", tc_[i]) for i in range(n_thr)] + \
@@ -663,254 +432,126 @@ class VesselPlant:
             raise InputError(f"'current.speed' = {current_speed!r} m/s: must be >= 0")
         if not (h > 0) or not math.isfinite(h):
             raise InputError(f"communication step h = {h!r} s must be finite and > 0")
-        return tc_, ac_, fl_
 
     def step(self, h: float, thrust_cmd=(), alpha_cmd=(), failed=(), pos_dropout=False, head_dropout=False,
              pos_offset=(0.0, 0.0), current_speed=0.0, current_dir=0.0) -> list:
         """Advance from self.t to self.t + h (s) with inputs held; returns outputs."""
-        if self.jit:
-            return self._step_jit(h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset,
-                                  current_speed, current_dir)
-        return self._step_interp(h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset,
-                                 current_speed, current_dir)
+        L = K.L_THR
+        if len(thrust_cmd) != L or len(alpha_cmd) != L or len(failed) != L:  # to L entries (the extra ignored)
+            pad = (0.0,) * L
+            thrust_cmd, alpha_cmd, failed = (*thrust_cmd, *pad)[:L], (*alpha_cmd, *pad)[:L], (*failed, *pad)[:L]
+        try:
+            _PACK_INP(self._fp, self._inp_at, *thrust_cmd, *alpha_cmd, *failed, pos_dropout, head_dropout,
+                      pos_offset[0], pos_offset[1], current_speed, current_dir, h)
+        except (TypeError, ValueError, struct.error):
+            self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
+            raise
+        status = _STEP[self.jit](*self._args)
+        if status:
+            self._run(self._call, h, (thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir), status)
+        out = self._out.tolist()
+        out[3], out[4] = int(out[3]), int(out[4])
+        self._out_l = out
+        return out
 
-    def _step_interp(self, h, thrust_cmd, alpha_cmd, failed, pos_dropout, head_dropout, pos_offset, current_speed,
-                     current_dir) -> list:
-        """The interpreted step (the reference)."""
-        tc_, ac_, fl_ = self._check_inputs(h, thrust_cmd, alpha_cmd, failed, pos_offset, current_speed, current_dir)
-        pos_offset = (float(pos_offset[0]), float(pos_offset[1]))  # so that every output is a Python float
-        dt = self.dt
-        t0 = self.t
-        T = t0 + h
-        # ---- nodes: grid points, sensor instants, end of step
-        nodes, j, times = self._plan_nodes(t0, T)
-        m = len(nodes)
-        # ---- time-dependent forcing at all stage times (vectorized)
-        plan = self.thr.plan(tc_, ac_, fl_)
-        TX, TY, TN, f_end, a_end = self.thr.evaluate(plan, [t - t0 for t in times])
-        sums = None
-        if self.harm is not None:  # 3 rows of plain floats; the phasors at the end, committed below
-            sums, z_end, z_rot = self.harm.step_sums(times)
-        QW = self.wind.pressure(times) if self.wind.active else None  # U(t)^2 at the stage times, (V2)
+    def step_inputs(self, h: float, inputs) -> list:
+        """step() on the FMU's input list (fmu.py: thrust_cmd, alpha_cmd and thruster_failed with
+        MAX_THRUSTERS entries each, pos.dropout, head.dropout, pos.offset.n, pos.offset.e,
+        current.speed, current.dir), packed as it is."""
+        try:
+            _PACK_INP(self._fp, self._inp_at, *inputs, h)
+        except (TypeError, ValueError, struct.error):
+            tc, ac, fl, _, _, off, cs, cd = _split_inputs(inputs)
+            self._check_inputs(h, tc, ac, fl, off, cs, cd)
+            raise
+        status = _STEP[self.jit](*self._args)
+        if status:
+            self._run(self._call, h, list(inputs), status)
+        out = self._out.tolist()
+        out[3], out[4] = int(out[3]), int(out[4])
+        self._out_l = out
+        return out
+
+    def outputs(self) -> list:
+        """Output values (OUTPUT_NAMES order) after the last step."""
+        return list(self._out_l)
+
+    def output_dict(self) -> dict:
+        return dict(zip(OUTPUT_NAMES, self._out_l))
+
+    def _tau_env(self, psi, F0fac, b):
+        """Drift (W5) with F0 factor F0fac + R(psi)^T b (N, N, N.m) in {b} at heading psi (the wind (V3)
+        is not included): the kernels' drift_force."""
+        c, s = math.cos(psi), math.sin(psi)
+        X = c * b[0] + s * b[1]
+        Y = -s * b[0] + c * b[1]
+        N = b[2]
         if self.drift_on:
-            if self.drift_slow:
-                ia2 = 1.0 / self.harm.a2_mean
-                F0 = [(z * z + d * d) * ia2 for z, d in zip(sums[0], sums[1])]
-            else:
-                F0 = [1.0] * len(times)
-            kx, ky, kn = self._drift
-        if self.ramp > 0.0 and t0 < self.ramp:  # (P5): environment ramped in over env.ramp s
-            rf = [min(1.0, t / self.ramp) for t in times]
-            if QW is not None:
-                QW = [q * f for q, f in zip(QW, rf)]
-            if self.drift_on:
-                F0 = [q * f for q, f in zip(F0, rf)]
-            current_speed *= rf[0]
-        # bias knots over the step and values at the stage times (piecewise linear)
-        j0 = self.j
-        jmax = int(math.floor(T / dt + 1e-9)) + 1
-        if self.bias_on:
-            bk, BB = self._bias_knots(j0, jmax, times)
-        # linear wave knots over the step
-        lin_knots = None
-        if self.lin is not None:
-            lin_knots = [list(self.lin.x)]
-            for jj in range(j0, jmax):
-                lin_knots.append(self.lin.advance(jj, lin_knots[-1]))
-
-        # ---- RK4 over the nodes (plain floats)
-        mi11, mi12, mi13, mi21, mi22, mi23, mi31, mi32, mi33 = self._mi
-        d11, d12, d13, d21, d22, d23, d31, d32, d33 = self._d
-        mrb, xg, a11, a22, a23, xuu, yvv, nrr = self._nl
-        nonlin = self.nonlinear
-        Vc = float(current_speed)
-        ccd, scd = math.cos(current_dir), math.sin(current_dir)
-        cb, sb = self._cb, self._sb
-        bias_on, drift_on = self.bias_on, self.drift_on
-        fabs, cos, sin = abs, math.cos, math.sin
-        if drift_on:  # the state-independent factors of the drift (W5) at each stage time
-            KXF = [kx * f for f in F0]
-            KYF = [ky * f for f in F0]
-            KNF = [kn * f * 2.0 for f in F0]
-        wind_force = self.wind.force
-
-        def deriv(psi, u, v, r, i):
-            c = cos(psi)
-            s = sin(psi)
-            X, Y, N = TX[i], TY[i], TN[i]
-            if QW is not None:  # wind force (V3)
-                wx, wy, wn = wind_force(QW[i], c, s)
-                X += wx
-                Y += wy
-                N += wn
-            if bias_on:
-                bn, be, bp = BB[i]
-                X += c * bn + s * be
-                Y += -s * bn + c * be
-                N += bp
-            if drift_on:
-                cbr = cb * c + sb * s
-                sbr = sb * c - cb * s
-                X += KXF[i] * cbr
-                Y += KYF[i] * sbr
-                N -= KNF[i] * sbr * cbr
-            if Vc != 0.0:
-                uc = Vc * (ccd * c + scd * s)
-                vc = Vc * (scd * c - ccd * s)
-                ur = u - uc
-                vr = v - vc
-            else:
-                uc = vc = 0.0
-                ur, vr = u, v
-            fx = X - (d11 * ur + d12 * vr + d13 * r)
-            fy = Y - (d21 * ur + d22 * vr + d23 * r)
-            fz = N - (d31 * ur + d32 * vr + d33 * r)
-            if nonlin:
-                cr = a22 * vr + a23 * r
-                fx -= xuu * fabs(ur) * ur - mrb * r * (vr + xg * r) - cr * r
-                fy -= yvv * fabs(vr) * vr + (mrb + a11) * r * ur
-                fz -= nrr * fabs(r) * r + mrb * xg * r * ur + cr * ur - a11 * ur * vr
-            du = mi11 * fx + mi12 * fy + mi13 * fz
-            dv = mi21 * fx + mi22 * fy + mi23 * fz
-            dr = mi31 * fx + mi32 * fy + mi33 * fz
-            if nonlin:
-                du += r * vc
-                dv -= r * uc
-            return c * u - s * v, s * u + c * v, r, du, dv, dr
-
-        n_, e_, p_, u_, v_, r_ = self.x
-        tcur = t0
-        node_states = []
-        for q in range(m):
-            tn = nodes[q][0]
-            hs = tn - tcur
-            i0 = 2 * q
-            if hs > 0.0:
-                dn1, de1, dp1, du1, dv1, dr1 = deriv(p_, u_, v_, r_, i0)
-                h2 = 0.5 * hs
-                dn2, de2, dp2, du2, dv2, dr2 = deriv(p_ + h2 * dp1, u_ + h2 * du1, v_ + h2 * dv1, r_ + h2 * dr1,
-                                                     i0 + 1)
-                dn3, de3, dp3, du3, dv3, dr3 = deriv(p_ + h2 * dp2, u_ + h2 * du2, v_ + h2 * dv2, r_ + h2 * dr2,
-                                                     i0 + 1)
-                dn4, de4, dp4, du4, dv4, dr4 = deriv(p_ + hs * dp3, u_ + hs * du3, v_ + hs * dv3, r_ + hs * dr3,
-                                                     i0 + 2)
-                h6 = hs / 6.0
-                n_ += h6 * (dn1 + 2.0 * (dn2 + dn3) + dn4)
-                e_ += h6 * (de1 + 2.0 * (de2 + de3) + de4)
-                p_ += h6 * (dp1 + 2.0 * (dp2 + dp3) + dp4)
-                u_ += h6 * (du1 + 2.0 * (du2 + du3) + du4)
-                v_ += h6 * (dv1 + 2.0 * (dv2 + dv3) + dv4)
-                r_ += h6 * (dr1 + 2.0 * (dr2 + dr3) + dr4)
-            tcur = tn
-            node_states.append((n_, e_, p_, u_, v_, r_))
-        xe = [n_, e_, p_, u_, v_, r_]
-        isfin = math.isfinite
-        if not (isfin(n_) and isfin(e_) and isfin(p_) and isfin(u_) and isfin(v_) and isfin(r_)):
-            raise FloatingPointError(f"state became non-finite at t = {T:g} s: {xe}")
-
-        # ---- sensors at their nodes
-        wf_end, (pos_val, pos_cnt, pos_next), (head_val, head_cnt, head_next) = self._sample_sensors(
-            nodes, node_states, sums, lin_knots, j0, pos_dropout, head_dropout, pos_offset,
-            z_end if sums is not None and not self._point_body else None)
-
-        # ---- commit
-        self.x = xe
-        self.t = nodes[-1][0]
-        self.j = j
-        self.thr.f = f_end
-        self.thr.alpha = list(map(wrap_angle, a_end))
-        if self.bias_on:
-            idx = min(max(j - j0, 0), len(bk) - 1)
-            self.b_knot = bk[idx]
-            b_end = BB[-1]
-        else:
-            b_end = (0.0, 0.0, 0.0)
-        if self.lin is not None:
-            self.lin.x = lin_knots[min(max(j - j0, 0), len(lin_knots) - 1)]
-            self.lin.j = j
-        if sums is not None:
-            self.harm.hold_phase(self.t, z_end, z_rot)
-        self.pos.value, self.pos.count, self.pos.next_k = pos_val, pos_cnt, pos_next
-        self.head.value, self.head.count, self.head.next_k = head_val, head_cnt, head_next
-        self._out = self._outputs(self.t, xe, wf_end, [row[-1] for row in sums] if sums is not None else None,
-                                  b_end, (TX[-1], TY[-1], TN[-1]), QW[-1] if QW is not None else None)
-        return self._out
+            dx, dy, dn = K.drift_force(_jit.fields(self._par), F0fac, c, s)
+            X, Y, N = X + dx, Y + dy, N - dn
+        return X, Y, N
 
 
-class CompiledVesselPlant(VesselPlant):
-    """A VesselPlant on the compiled path (``VesselPlant.jit``; the class is set at construction):
-    t, j and x are the kernel's state array (kernels.py S_T, S_J, S_X), read and written there,
-    so that a step does not publish them. The interpreted path keeps plain attributes."""
+def _pos_noise(m):
+    return m.pos.noise
 
-    @property
-    def t(self) -> float:  # s
-        return float(self._jst[_k.S_T])
 
-    @t.setter
-    def t(self, value):
-        self._jst[_k.S_T] = value
+def _head_noise(m):
+    return m.head.noise
 
-    @property
-    def j(self) -> int:
-        return int(self._jst[_k.S_J])
 
-    @j.setter
-    def j(self, value):
-        self._jst[_k.S_J] = value
+def _bias_noise(m):
+    return m._bnoise
 
-    @property
-    def x(self) -> list:  # m, m, rad, m/s, m/s, rad/s
-        return self._jst[_k.S_X:_k.S_X + 6].tolist()
 
-    @x.setter
-    def x(self, value):
-        self._jst[_k.S_X:_k.S_X + 6] = value
+def _wave_noise(m):
+    return m.lin.noise
+
+
+#: the noise requests: table, the state's field of its first block, the stream
+_NOISE = {K.NEED_POS_NOISE: ("noise_pos", "pos_block", _pos_noise),
+          K.NEED_HEAD_NOISE: ("noise_head", "head_block", _head_noise),
+          K.NEED_BIAS_NOISE: ("noise_bias", "bias_block", _bias_noise),
+          K.NEED_WAVE_NOISE: ("noise_wave", "lin_block", _wave_noise)}
 
 
 class _SensorState(Sensor):
-    """A Sensor of a CompiledVesselPlant: next_k, count and value in the kernel's state array
-    (from _at: next k, count, then _width values)."""
+    """A sensor of a VesselPlant: next_k, count and value are the plant's state record's fields
+    <which>_next, <which>_count, <which>_value."""
+
+    def __init__(self, plant, which: str, rate, std, width, seed, stream):
+        super().__init__(rate, std, width, seed, stream)
+        self._plant, self._which = plant, which
 
     @property
     def next_k(self) -> int:
-        return int(self._plant._jst[self._at])
-
-    @next_k.setter
-    def next_k(self, value):
-        self._plant._jst[self._at] = value
+        return int(self._plant._get(self._which + "_next"))
 
     @property
     def count(self) -> int:
-        return int(self._plant._jst[self._at + 1])
-
-    @count.setter
-    def count(self, value):
-        self._plant._jst[self._at + 1] = value
+        return int(self._plant._get(self._which + "_count"))
 
     @property
     def value(self) -> list:
-        return self._plant._jst[self._at + 2:self._at + 2 + self._width].tolist()
-
-    @value.setter
-    def value(self, v):
-        self._plant._jst[self._at + 2:self._at + 2 + self._width] = v
+        return np.atleast_1d(np.asarray(self._plant._get(self._which + "_value"))).tolist()
 
 
-class _ThrusterState(ThrusterBank):
-    """The ThrusterBank of a CompiledVesselPlant: f (N) and alpha (rad) in the kernel's state array."""
+class _ThrusterState:
+    """The thrusters of a VesselPlant: their parameters (ThrusterBank), f (N) and alpha (rad) the
+    plant's state record's thr_f and thr_alpha."""
+
+    def __init__(self, plant, bank: ThrusterBank):
+        self._plant, self._bank = plant, bank
+
+    def __getattr__(self, name):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._bank, name)
 
     @property
     def f(self) -> list:
-        return self._plant._jst[_k.S_F:_k.S_F + self.n].tolist()
-
-    @f.setter
-    def f(self, value):
-        self._plant._jst[_k.S_F:_k.S_F + self.n] = value
+        return np.asarray(self._plant._get("thr_f"))[:self._bank.n].tolist()
 
     @property
     def alpha(self) -> list:
-        return self._plant._jst[_k.S_F + self.n:_k.S_F + 2 * self.n].tolist()
-
-    @alpha.setter
-    def alpha(self, value):
-        self._plant._jst[_k.S_F + self.n:_k.S_F + 2 * self.n] = value
+        return np.asarray(self._plant._get("thr_alpha"))[:self._bank.n].tolist()

@@ -19,13 +19,14 @@ from .rng import KeyedNormal
 
 
 class Sensor:
-    def __init__(self, rate: float, std: float, width: int, seed: int, stream: int, initial):
+    """A sensor's parameters and noise stream; its state (next sample k, samples delivered, the held
+    value) is the plant's (model.py: the kernel's state record)."""
+
+    def __init__(self, rate: float, std: float, width: int, seed: int, stream: int):
         self.rate = float(rate)  # Hz
         self.std = float(std)  # m or rad
+        self.width = int(width)  # values per sample
         self.noise = KeyedNormal(seed, stream, width)
-        self.next_k = 1  # index of the next sample instant
-        self.count = 0  # samples delivered
-        self.value = [float(v) for v in initial]  # held measurement
 
     def time_of(self, k: int) -> float:
         return k / self.rate

@@ -92,10 +92,11 @@ import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
 from ..common.errors import ParameterError
+from ..common.jit import helper
 from . import rng as _rng
 
 G = 9.81  # m/s^2
-#: rotations of the held phasors exp(i theta_i) between two exact evaluations (HarmonicWaves.step_sums):
+#: rotations of the held phasors exp(i theta_i) between two exact evaluations (kernels.py wave_sums):
 #: each rotation adds at most omega_max 5e-13 s (the offset key's rounding) + a few eps rad of phase error
 PHASE_REANCHOR = 16
 #: the finite hull's factors (W3a)-(W3b) as functions of beta_r (HullInterpolant): Chebyshev interpolants of
@@ -239,84 +240,26 @@ class HarmonicWaves:
         self.ak = self.a * self.k  # rad, slope amplitudes a_i k_i
         self.m0 = float(np.sum(self.a**2) / 2.0)  # m^2, elevation variance of the sum
         self.a2_mean = float(np.sum(self.a**2))  # m^2, <A(t)^2>
-        self._cache: dict = {}
         self._hull: dict = {}  # (L, B) -> HullInterpolant of (W3a), (W3b)
-        self._ph: dict = {}  # t0 -> phases, see _phase
-        self._sum_mats: dict = {}  # offset pattern -> (sum matrix, end rotation), see step_sums
-        self.z_time = None  # s, time of the held phasors z (None: none held)
-        self.z = None  # exp(i theta_i(z_time)), complex, see step_sums
-        self.z_rot = 0  # rotations since z was last evaluated exactly
-
-    def _offsets(self, times):
-        """(t0, cos(omega_i s_k), sin(omega_i s_k)) with t0 = times[0], s_k = times[k] - t0 rounded
-        to 1e-12 s (a phase error below 1e-10 rad); cached per offset pattern, which repeats
-        every step."""
-        t0 = float(times[0])
-        key = tuple([round(float(t) - t0, 12) for t in times])
-        E = self._cache.get(key)
-        if E is None:
-            ws = np.multiply.outer(np.array(key), self.w)
-            E = (np.cos(ws), np.sin(ws))
-            if len(self._cache) > 8:
-                self._cache.clear()
-            self._cache[key] = E
-        return t0, E[0], E[1]
-
-    def sums(self, times) -> np.ndarray:
-        """Rows (zeta, sum a sin th, sum a k sin th) at each time (s): shape (3, len(times)).
-
-        Evaluated by angle addition, theta_i(t0 + s_k) = theta_i(t0) + omega_i s_k (``_offsets``)."""
-        t0, Ec, Es = self._offsets(times)
-        c0, s0 = self._phase(t0)
-        V = np.empty((self.n, 3))
-        W = np.empty((self.n, 3))
-        V[:, 0] = self.a * c0  # cos(th0 + w s) = c0 Ec - s0 Es ; sin(...) = s0 Ec + c0 Es
-        V[:, 1] = self.a * s0
-        V[:, 2] = self.ak * s0
-        W[:, 0] = -V[:, 1]
-        W[:, 1] = V[:, 0]
-        W[:, 2] = self.ak * c0
-        out = (Ec @ V + Es @ W).T
-        return out
+        self._sum_mats: dict = {}  # offset pattern -> (sum matrix, end rotation), see sum_matrix
 
     def phasor(self, t: float) -> np.ndarray:
         """exp(i theta_i(t)), theta_i = omega_i t + phi_i (eq. (W1)): the exact phases as unit
         complex numbers, cos theta_i + i sin theta_i."""
         return np.exp(1j * (self.w * t + self.phi))
 
-    def step_sums(self, times) -> tuple[list, np.ndarray, int]:
-        """The rows of :meth:`sums` at the stage times of one plant step (as three lists) and
-        the phasors exp(i theta_i) at times[-1], the next step's start, with their rotation
-        count: the plant commits them with :meth:`hold_phase` when the step succeeds.
-
-        The phasors z = exp(i theta(t0)) are the held ones when they are at t0 (the previous
-        step's end), else exact (:meth:`phasor`). With x = (Re z_0, Im z_0, Re z_1, ...) and the
-        angle addition of :meth:`sums`, every row is one product of a cached matrix with x:
+    def sum_matrix(self, key: tuple) -> tuple[np.ndarray, np.ndarray, int]:
+        """The sums of (W1), (W3) at the stage times of a plant step, as one product with the
+        phasors z = exp(i theta(t0)) at its start t0 (kernels.py wave_sums): with x = (Re z_0,
+        Im z_0, Re z_1, ...) and the angle addition theta_i(t0 + s) = theta_i(t0) + omega_i s,
             sum a cos theta(t0 + s) = sum a (Ec Re z - Es Im z),
             sum a sin theta(t0 + s) = sum a (Es Re z + Ec Im z)   (likewise with a k),
-        Ec, Es = cos, sin(omega s), s the offsets rounded to 1e-12 s (as in :meth:`_offsets`).
-        The phasors at the end are z exp(i omega s_end) (one complex product instead of cos and
-        sin of every phase), evaluated exactly again every PHASE_REANCHOR rotations, so the
-        rotation's rounding never accumulates beyond PHASE_REANCHOR (omega_max 5e-13 s + a few
-        eps) rad (tests/test_perf_fastpaths.py). Same sums as :meth:`sums` to round-off (BLAS
-        order instead of two matrix products)."""
-        t0 = float(times[0])
-        M, rot, q = self.sum_matrix(tuple([round((t - t0) * 1e12) for t in times]))  # offsets in ps
-        if self.z_time == t0:
-            z0, nrot = self.z, self.z_rot
-        else:
-            z0, nrot = self.phasor(t0), 0
-        r = (M @ z0.view(np.float64)).tolist()
-        if nrot + 1 >= PHASE_REANCHOR:
-            z1, nrot = self.phasor(float(times[-1])), 0
-        else:
-            z1, nrot = z0 * rot, nrot + 1
-        return [r[:q], r[q:2 * q], r[2 * q:]], z1, nrot
-
-    def sum_matrix(self, key: tuple) -> tuple[np.ndarray, np.ndarray, int]:
-        """(M, rot, q) of :meth:`step_sums` for the offsets key (integers, ps): the (3 q x 2 n) matrix
-        of the rows zeta, sum a sin theta, sum a k sin theta against (Re z_0, Im z_0, ...) and the
-        end rotation exp(i omega s_end); cached per offset pattern."""
+        Ec, Es = cos, sin(omega s), s the offsets ``key`` (integers, ps: rounded to 1e-12 s, a phase
+        error below 1e-10 rad). Returns (M, rot, q): the (3 q x 2 n) matrix of the rows zeta,
+        sum a sin theta, sum a k sin theta against x, and the end rotation exp(i omega s_end) (the
+        phasors at the step's end are z rot, evaluated exactly again every PHASE_REANCHOR
+        rotations, so the rotation's rounding never accumulates beyond PHASE_REANCHOR (omega_max
+        5e-13 s + a few eps) rad); cached per offset pattern, which repeats every step."""
         hit = self._sum_mats.get(key)
         if hit is None:
             ws = np.multiply.outer(np.array(key) / 1e12, self.w)
@@ -335,62 +278,12 @@ class HarmonicWaves:
             self._sum_mats[key] = hit
         return hit
 
-    def hold_phase(self, t: float, z: np.ndarray, n_rot: int) -> None:
-        """Keep the phasors z = exp(i theta_i(t)) of :meth:`step_sums` for the step starting at t."""
-        self.z_time, self.z, self.z_rot = float(t), z, int(n_rot)
-
-    def hull_motion(self, times, cos_br, sin_br, length: float, beam: float, sth=None) -> tuple[list, list]:
-        """Finite-hull displacement sum_i a_i F_i sin(theta_i) (m) and slope
-        sum_i a_i k_i G_i sin(theta_i) (rad) at each time, eqs. (W3a), (W3b), for the relative
-        wave direction (cos_br[j], sin_br[j]) at times[j] (L > B >= 0, not a point body; the pair is
-        taken as the angle beta_r = atan2(sin_br, cos_br)).
-
-        The weighted factors a_i F_i and a_i k_i G_i depend on beta_r only: they come from
-        :class:`HullInterpolant` (one product with the interpolant's coefficients per node instead
-        of sinc and g of 2 n arguments). sth: sin theta_i at each time if the caller has them (the
-        plant: its phasors at the step's end), else by the angle addition of :meth:`sin_theta`."""
-        at = self.hull_interpolant(length, beam).at
-        sth = self.node_sin_theta(times) if sth is None else sth
-        disp, slope = [], []
-        for j in range(len(times)):
-            d, s = at(float(cos_br[j]), float(sin_br[j]), sth[j])
-            disp.append(d)
-            slope.append(s)
-        return disp, slope
-
     def hull_interpolant(self, length: float, beam: float) -> "HullInterpolant":
         """The :class:`HullInterpolant` of this sea for an L x B waterplane (m), made once."""
         hi = self._hull.get((length, beam))
         if hi is None:
             hi = self._hull[(length, beam)] = HullInterpolant(self.k, self.a, self.ak, length, beam)
         return hi
-
-    def node_sin_theta(self, times):
-        """sin theta_i of every component at each time (rows): :meth:`sin_theta`, or at a single
-        time the phase's own sine (the angle addition with offset 0 multiplies it by cos 0 = 1
-        and adds sin 0 cos theta = 0, the same doubles)."""
-        return [self._phase(float(times[0]))[1]] if len(times) == 1 else self.sin_theta(times)
-
-    def sin_theta(self, times) -> np.ndarray:
-        """sin(theta_i) of every component at each time: shape (len(times), n), by the same
-        cached angle addition as ``sums`` (the finite-hull motion (W3a, W3b) weights each
-        component by a heading-dependent factor, so it needs them one by one)."""
-        t0, Ec, Es = self._offsets(times)
-        c0, s0 = self._phase(t0)
-        return Ec * s0 + Es * c0
-
-    def _phase(self, t0: float) -> tuple[np.ndarray, np.ndarray]:
-        """(cos theta_i(t0), sin theta_i(t0)), theta_i = omega_i t0 + phi_i. The last two t0
-        are kept: the plant's motion at the end T of a step and the sums of the next step,
-        which starts at T, need the same phases (the same expression, so the same doubles)."""
-        hit = self._ph.get(t0)
-        if hit is None:
-            th0 = self.w * t0 + self.phi
-            hit = (np.cos(th0), np.sin(th0))
-            if len(self._ph) > 1:
-                self._ph.pop(next(iter(self._ph)))
-            self._ph[t0] = hit
-        return hit
 
 
 class HullInterpolant:
@@ -466,20 +359,41 @@ class HullInterpolant:
         return hit
 
     def at(self, cbr: float, sbr: float, sth) -> tuple[float, float]:
-        """(sum_i a_i F_i sin theta_i, sum_i a_i k_i G_i sin theta_i) at cos, sin beta_r = cbr, sbr."""
+        """(sum_i a_i F_i sin theta_i, sum_i a_i k_i G_i sin theta_i) at cos, sin beta_r = cbr, sbr
+        (the plant's kernel does the same from its table of windows, kernels.py hull_at)."""
         br = math.atan2(sbr, cbr)  # rad
         m = round(br * self.inv_spacing)
-        hit = self._windows.get(m)
-        K, q = hit if hit is not None else self.coefficients(m)
-        x = (br - m * self.spacing) * self.inv_half
-        r = K.dot(sth).tolist()
-        # Clenshaw: b_j = c_j + 2 x b_(j+1) - b_(j+2), sum_j c_j T_j(x) = c_0 + x b_1 - b_2
-        x2 = x + x
-        bd = bd2 = bs = bs2 = 0.0
-        for j in range(q, 0, -1):
-            bd, bd2 = r[j] + x2 * bd - bd2, bd
-            bs, bs2 = r[q + 1 + j] + x2 * bs - bs2, bs
-        return r[0] + x * bd - bd2, r[q + 1] + x * bs - bs2
+        K, q = self.coefficients(m)
+        return hull_sum(K, q, (br - m * self.spacing) * self.inv_half, np.asarray(sth, float))
+
+
+@helper(error_model="numpy")
+def hull_sum(K, q, x, sth):
+    """The finite hull's sums (W3a)-(W3b) at x in [-1, 1] of a window (HullInterpolant): K the
+    window's Chebyshev coefficients (rows 0..q of a F, q+1..2q+1 of a k G), sth = sin theta_i.
+    One product K sin theta (BLAS), then Clenshaw: b_j = c_j + 2 x b_(j+1) - b_(j+2),
+    sum_j c_j T_j(x) = c_0 + x b_1 - b_2."""
+    r = np.dot(K[:2 * (q + 1)], sth)
+    x2 = x + x
+    bd = bd2 = bs = bs2 = 0.0
+    for j in range(q, 0, -1):
+        bd, bd2 = r[j] + x2 * bd - bd2, bd
+        bs, bs2 = r[q + 1 + j] + x2 * bs - bs2, bs
+    return r[0] + x * bd - bd2, r[q + 1] + x * bs - bs2
+
+
+@helper(error_model="numpy")
+def lin_step(ad, ld, x, z, out):
+    """The linear wave model (4) one grid step on, exactly discretised (LinearWaveModel): out = Ad x
+    + L z per DOF d ((xi1, xi2) at 2 d, 2 d + 1), ad (3 x 4: a11 a12 a21 a22), ld (3 x 3: the
+    Cholesky factor l11 l21 l22 of the step covariance), z a row of 6 standard normals."""
+    for d in range(3):
+        a11, a12, a21, a22 = ad[d, 0], ad[d, 1], ad[d, 2], ad[d, 3]
+        l11, l21, l22 = ld[d, 0], ld[d, 1], ld[d, 2]
+        x1, x2 = x[2 * d], x[2 * d + 1]
+        z1, z2 = z[2 * d], z[2 * d + 1]
+        out[2 * d] = a11 * x1 + a12 * x2 + l11 * z1
+        out[2 * d + 1] = a21 * x1 + a22 * x2 + l21 * z1 + l22 * z2
 
 
 class LinearWaveModel:
@@ -525,17 +439,11 @@ class LinearWaveModel:
         self.x = [float(v) for v in x0]  # xi at knot j: (xi1, xi2) per DOF
 
     def advance(self, j: int, x: list) -> list:
-        """State at knot j+1 from knot j (pure: does not change self)."""
-        z = self.noise.row(j)
-        out = []
-        for d in range(3):
-            a11, a12, a21, a22 = self.ad[d]
-            l11, l21, l22 = self.ld[d]
-            x1, x2 = x[2 * d], x[2 * d + 1]
-            z1, z2 = z[2 * d], z[2 * d + 1]
-            out.append(a11 * x1 + a12 * x2 + l11 * z1)
-            out.append(a21 * x1 + a22 * x2 + l21 * z1 + l22 * z2)
-        return out
+        """State at knot j+1 from knot j (pure: does not change self): :func:`lin_step` with the
+        noise row j."""
+        out = np.zeros(6)
+        lin_step(np.array(self.ad), np.array(self.ld), np.asarray(x, float), np.asarray(self.noise.row(j)), out)
+        return out.tolist()
 
     def stationary_std(self) -> list[float]:
         """sqrt(lam w0 sigma^2) per DOF, eq. (W4) (m, m, rad)."""

@@ -49,9 +49,21 @@ import math
 import numpy as np
 
 from ..common.errors import ParameterError
+from ..common.jit import helper
 from . import rng as _rng
 
 NPD_N = 0.468  # -, NPD spectrum exponent (V1)
+
+#: the wind's constants at model scale, a kernel record (fmus/common/jit.py), nested in the plant's
+WIND = np.dtype([
+    ("on", "?"),  # wind.speed > 0
+    ("cos_beta", "f8"), ("sin_beta", "f8"),  # 1: the direction the wind travels towards, in {n}
+    ("u_mean", "f8"),  # m/s: U0, model scale
+    ("k", "f8", (3,)),  # kg/m, kg/m, kg: 1/2 rho_a A_F, 1/2 rho_a A_L, 1/2 rho_a A_L L_oa of (V3), model scale
+    ("cd_t", "f8"), ("cd_l_bow", "f8"), ("cd_l_stern", "f8"), ("delta", "f8"),  # 1: Blendermann's (V4)
+    ("a_f", "f8"), ("a_l", "f8"),  # m2: frontal and lateral area (their ratio enters (V4))
+    ("s_l", "f8"), ("l_oa", "f8"),  # m: centroid of A_L forward of midships, length overall
+], align=True)
 
 
 def npd_spectrum(f, u10: float, z: float = 10.0) -> np.ndarray:
@@ -66,9 +78,14 @@ def npd_spectrum(f, u10: float, z: float = 10.0) -> np.ndarray:
 
 def blendermann(gamma: float, cd_t: float, cd_l_bow: float, cd_l_stern: float, delta: float, a_f: float,
                 a_l: float, s_l: float, l_oa: float) -> tuple[float, float, float]:
-    """Wind coefficients (C_X, C_Y, C_N) at the angle of attack gamma (rad), eq. (V4)
-    (plain floats: it runs at every RK4 stage)."""
-    g = math.remainder(gamma, 2.0 * math.pi)  # [-pi, pi]
+    """Wind coefficients (C_X, C_Y, C_N) at the angle of attack gamma (rad), eq. (V4)."""
+    return blendermann_coefficients(math.remainder(gamma, 2.0 * math.pi), cd_t, cd_l_bow, cd_l_stern, delta, a_f,
+                                    a_l, s_l, l_oa)
+
+
+@helper(error_model="numpy")
+def blendermann_coefficients(g, cd_t, cd_l_bow, cd_l_stern, delta, a_f, a_l, s_l, l_oa):
+    """(C_X, C_Y, C_N) of (V4) at the angle of attack g in [-pi, pi] (rad)."""
     sgn = -1.0 if g < 0.0 else 1.0
     ga = abs(g)
     cd_l_af = cd_l_bow if ga <= 0.5 * math.pi else cd_l_stern
@@ -119,25 +136,53 @@ class Wind:
         else:
             self.phi = self.b = self.w = np.zeros(0)
 
-    def speed(self, times) -> np.ndarray:
-        """Wind speed U(t) (m/s, model scale) at model-scale times (s), eq. (V2)."""
-        t = np.asarray(times, dtype=float)
-        u = np.full(t.shape, self.u_m)
-        if self.gust:
-            u = u + np.cos(np.multiply.outer(t, self.w) + self.phi) @ self.b
-        return u
+    def record_values(self) -> dict:
+        """The fields of the :data:`WIND` record."""
+        cd_t, cd_l_bow, cd_l_stern, delta, a_f, a_l, s_l, l_oa = self.coef
+        return {"on": self.active, "cos_beta": self.cb, "sin_beta": self.sb, "u_mean": self.u_m, "k": self.k,
+                "cd_t": cd_t, "cd_l_bow": cd_l_bow, "cd_l_stern": cd_l_stern, "delta": delta, "a_f": a_f, "a_l": a_l,
+                "s_l": s_l, "l_oa": l_oa}
 
-    def pressure(self, times) -> list:
-        """U(t)^2 (m^2/s^2, model scale) at the given times: plain floats for the RK4 loop."""
-        u = self.speed(times)
-        return (u * u).tolist()
+    def gust_table(self) -> np.ndarray:
+        """The gust components (3 x n: omega rad/s, phi rad, b m/s; model scale) of (V2)."""
+        return np.vstack((self.w, self.phi, self.b)) if self.gust else np.zeros((3, 0))
+
+    def speed(self, times) -> np.ndarray:
+        """Wind speed U(t) (m/s, model scale) at model-scale times (s), eq. (V2): :func:`wind_speed`."""
+        rec, gusts = self._record(), self.gust_table()
+        return np.array([wind_speed(rec, gusts, float(t)) for t in np.asarray(times, float).ravel()]).reshape(
+            np.shape(times))
 
     def force(self, u2: float, cpsi: float, spsi: float) -> tuple[float, float, float]:
         """(X, Y, N) in {b} (N, N, N.m, model scale), eq. (V3), at squared speed u2 and
-        heading psi given by its cosine and sine."""
-        cr = self.cb * cpsi + self.sb * spsi  # cos(beta_w - psi)
-        sr = self.sb * cpsi - self.cb * spsi  # sin(beta_w - psi)
-        gamma = -math.atan2(-sr, -cr)
-        cx, cy, cn = blendermann(gamma, *self.coef)
-        kx, ky, kn = self.k
-        return kx * u2 * cx, ky * u2 * cy, kn * u2 * cn
+        heading psi given by its cosine and sine: :func:`wind_force`."""
+        return wind_force(self._record(), u2, cpsi, spsi)
+
+    def _record(self):
+        from ..common import jit
+
+        if getattr(self, "_rec", None) is None:
+            self._rec = jit.fields(jit.record(WIND, False, self.record_values()))
+        return self._rec
+
+
+@helper(error_model="numpy")
+def wind_speed(w, gusts, t):
+    """U(t) (m/s, model scale) of (V2): the mean plus the gust components (gusts: 3 x n, omega rad/s,
+    phi rad, b m/s) at time t (s); w a :data:`WIND` record."""
+    u = w.u_mean
+    if gusts.shape[1] > 0:
+        u = u + np.dot(np.cos(gusts[0] * t + gusts[1]), gusts[2])
+    return u
+
+
+@helper(error_model="numpy")
+def wind_force(w, u2, cpsi, spsi):
+    """(X, Y, N) in {b} (N, N, N.m, model scale) of (V3) at squared speed u2 (m2/s2) and heading psi
+    given by its cosine and sine; w a :data:`WIND` record."""
+    cr = w.cos_beta * cpsi + w.sin_beta * spsi  # cos(beta_w - psi)
+    sr = w.sin_beta * cpsi - w.cos_beta * spsi  # sin(beta_w - psi)
+    gamma = -math.atan2(-sr, -cr)  # in [-pi, pi]
+    cx, cy, cn = blendermann_coefficients(gamma, w.cd_t, w.cd_l_bow, w.cd_l_stern, w.delta, w.a_f, w.a_l, w.s_l,
+                                          w.l_oa)
+    return w.k[0] * u2 * cx, w.k[1] * u2 * cy, w.k[2] * u2 * cn
