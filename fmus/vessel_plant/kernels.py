@@ -342,10 +342,13 @@ def deriv(p, mi, dd, stages, vc_, ccd, scd, psi, u, v, r, i):
 def rk4(p, s, stages, nodes, m, vc, ccd, scd):
     """Classical RK4 (Fossen 2011 App. B) of (P1)-(P4) over the nodes from the state s.x: the state
     at each node into nodes[q].x. Returns the end state (6 values)."""
-    A, B = p.Minv, p.D
-    mi = (A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2])
-    dd = (B[0, 0], B[0, 1], B[0, 2], B[1, 0], B[1, 1], B[1, 2], B[2, 0], B[2, 1], B[2, 2])
-    n_, e_, p_, u_, v_, r_ = s.x[0], s.x[1], s.x[2], s.x[3], s.x[4], s.x[5]
+    A, B = p.Minv, p.D  # as plain floats (float() costs nothing compiled; as Python, float arithmetic is faster)
+    mi = (float(A[0, 0]), float(A[0, 1]), float(A[0, 2]), float(A[1, 0]), float(A[1, 1]), float(A[1, 2]),
+          float(A[2, 0]), float(A[2, 1]), float(A[2, 2]))
+    dd = (float(B[0, 0]), float(B[0, 1]), float(B[0, 2]), float(B[1, 0]), float(B[1, 1]), float(B[1, 2]),
+          float(B[2, 0]), float(B[2, 1]), float(B[2, 2]))
+    x = s.x
+    n_, e_, p_, u_, v_, r_ = float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(x[4]), float(x[5])
     tcur = s.t
     for q in range(m):
         tn = nodes[q].t
@@ -409,7 +412,7 @@ def hull_at(p, hull, hull_keys, cbr, sbr, sth):
 
 
 @helper(error_model="numpy")
-def wave_motion(p, hull, hull_keys, psi, d, sl, sth):
+def wave_motion(p, fp, ip, L, psi, d, sl, sth):
     """eta_WF (n, e, psi) of the JONSWAP sum at heading psi (W3): from the sums d = sum a sin theta,
     sl = sum a k sin theta (point body), or the finite hull's (W3a)-(W3b) from sin theta_i = sth.
     Returns (n, e, psi, window, found): found False when the hull window is not in the table."""
@@ -417,7 +420,7 @@ def wave_motion(p, hull, hull_keys, psi, d, sl, sth):
     cbr, sbr = p.cos_beta * c + p.sin_beta * s, p.sin_beta * c - p.cos_beta * s  # cos, sin beta_r, beta_r = beta - psi
     mw = 0
     if not p.point_body:  # (W3a), (W3b)
-        d, sl, mw, found = hull_at(p, hull, hull_keys, cbr, sbr, sth)
+        d, sl, mw, found = hull_at(p, table3(fp, L.hull), table2(ip, L.hull_keys), cbr, sbr, sth)
         if not found:
             return 0.0, 0.0, 0.0, mw, False
     xw, yw = p.rao[0] * cbr * d, p.rao[1] * sbr * d
@@ -496,7 +499,7 @@ def outputs(p, x, wf, stg, pos_value, pos_count, head_value, head_count, thr_f, 
 
 
 @helper(error_model="numpy")
-def environment(p, gusts, stages, knots, nk, j0, t0, nt):
+def environment(p, fp, L, stages, knots, nk, j0, t0, nt):
     """The state-independent forcing at the stage times: the drift's F0 factor (W5) and U(t)^2 of
     the wind (V2), both times the ramp (P5), and the bias (3) between the grid knots j0, ...
     (nk knots), into stages."""
@@ -508,7 +511,7 @@ def environment(p, gusts, stages, knots, nk, j0, t0, nt):
             f = (st.zeta * st.zeta + st.disp * st.disp) * (1.0 / p.a2_mean) if p.drift_slow else 1.0
             st.drift = f * rf if ramping else f
         if p.wind.on:
-            u = wind_speed(p.wind, gusts, st.t)
+            u = wind_speed(p.wind, table2(fp, L.gusts), st.t)
             st.wind = u * u * rf if ramping else u * u
         if p.bias:  # piecewise linear between the knots
             q = st.t / p.dt - j0
@@ -591,7 +594,7 @@ def plant_step(par, state, lay, fp, ip, stages, nodes, knots):
             knots[0].lin[d] = s.lin_x[d]
         for q in range(nk - 1):
             lin_step(p.lin_ad, p.lin_ld, knots[q].lin, nw[j0 + q - base], knots[q + 1].lin)
-    environment(p, table2(fp, L.gusts), stages, knots, nk, j0, t0, nt)
+    environment(p, fp, L, stages, knots, nk, j0, t0, nt)
     if p.ramp > 0.0 and t0 < p.ramp:  # (P5): the current ramped in per communication step
         vc *= min(1.0, stages[0].t / p.ramp)
     bc = inp[I_BC]
@@ -601,7 +604,6 @@ def plant_step(par, state, lay, fp, ip, stages, nodes, knots):
         if not math.isfinite(v):
             return NON_FINITE
     # ---- the wave motion at the nodes that need it: the sensor samples and the last node
-    hull, hull_keys = table3(fp, L.hull), table2(ip, L.hull_keys)
     n = waves.shape[1]
     q0 = -1  # the first node that needs the motion
     need_count = 0
@@ -633,7 +635,7 @@ def plant_step(par, state, lay, fp, ip, stages, nodes, knots):
                         ws = sq * waves[0, i]
                         sth[i] = math.cos(ws) * math.sin(th0) + math.sin(ws) * math.cos(th0)
             stg = stages[2 * q + 2]
-            w0, w1, w2, mw, found = wave_motion(p, hull, hull_keys, nd.x[2], stg.disp, stg.slope, sth)
+            w0, w1, w2, mw, found = wave_motion(p, fp, ip, L, nd.x[2], stg.disp, stg.slope, sth)
             if not found:
                 s.request = mw
                 return NEED_WINDOW
@@ -643,7 +645,6 @@ def plant_step(par, state, lay, fp, ip, stages, nodes, knots):
     # ---- sensors at their nodes (eta = eta_LF + eta_WF, plus keyed noise; a dropout keeps the last)
     pos_next, pos_count, head_next, head_count = s.pos_next, s.pos_count, s.head_next, s.head_count
     pv0, pv1, hv = s.pos_value[0], s.pos_value[1], s.head_value
-    noise_p, noise_h = table2(fp, L.noise_pos), table2(fp, L.noise_head)
     pbase, hbase = s.pos_block * blk, s.head_block * blk
     for q in range(m):
         nd = nodes[q]
@@ -656,6 +657,7 @@ def plant_step(par, state, lay, fp, ip, stages, nodes, knots):
         if kpos:
             pos_next = kpos + 1
             if inp[I_PDO] == 0.0:
+                noise_p = table2(fp, L.noise_pos)
                 row = kpos - pbase
                 pv0 = e0 + p.pos_std * noise_p[row, 0] + inp[I_ON]
                 pv1 = e1 + p.pos_std * noise_p[row, 1] + inp[I_OE]
@@ -663,6 +665,7 @@ def plant_step(par, state, lay, fp, ip, stages, nodes, knots):
         if khead:
             head_next = khead + 1
             if inp[I_HDO] == 0.0:
+                noise_h = table2(fp, L.noise_head)
                 row = khead - hbase
                 hv = wrap_angle(e2 + p.head_std * noise_h[row, 0])
                 head_count += 1
@@ -721,8 +724,7 @@ def plant_outputs_at_start(par, state, lay, fp, ip, stages, nodes, knots):
         stg.wind = u * u
     w0 = w1 = w2 = 0.0
     if p.wave_mode == 1 and p.harmonics:
-        w0, w1, w2, mw, found = wave_motion(p, table3(fp, L.hull), table2(ip, L.hull_keys), s.x[2], stg.disp,
-                                            stg.slope, sth)
+        w0, w1, w2, mw, found = wave_motion(p, fp, ip, L, s.x[2], stg.disp, stg.slope, sth)
         if not found:
             s.request = mw
             return NEED_WINDOW
