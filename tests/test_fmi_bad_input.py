@@ -2,10 +2,10 @@
 
 Driven by each FMU's own modelDescription, so a new input or parameter is
 covered without editing this file. Every case must give a non-OK FMI status
-(Discard; a configuration refused at exitInitializationMode is logged there
-with status Error and every doStep is then discarded, see
-fmus/common/adapter.py for why), a log line naming the variable or the call, and leave the host
-process alive with a fresh instance working afterwards.
+(Discard for a bad input or step; a configuration refused at exitInitializationMode
+returns fmi2Error there, is logged with status Error, and every doStep then returns
+fmi2Error, see fmus/common/adapter.py), a log line naming the variable or the call, and
+leave the host process alive with a fresh instance working afterwards.
 """
 from __future__ import annotations
 
@@ -15,8 +15,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from master.system import build
-from tests.conftest import PRODUCT_FMUS
-from tests.fmi_util import Fmu
+from tests.helpers import PRODUCT_FMUS, Fmu
 
 NAMES = list(PRODUCT_FMUS)
 H = 0.1
@@ -72,7 +71,8 @@ def test_out_of_range_parameters_are_refused_at_initialization(fmu_dir, name):
         f = Fmu(_path(fmu_dir, name), init=False, instance=f"bad_{v.name}")
         try:
             f.set(v.name, value)
-            f.fmu.exitInitializationMode()
+            with pytest.raises(FMICallException, match="status 3"):  # fmi2Error (the FMU's binary)
+                f.fmu.exitInitializationMode()
             assert any(v.name in m and "refused" in m for m in f.messages), (v.name, f.messages)
             with pytest.raises(FMICallException):
                 f.step(_step_size(f))
@@ -89,7 +89,8 @@ def test_non_finite_parameter_is_refused(fmu_dir, name):
     f = Fmu(_path(fmu_dir, name), init=False)
     try:
         f.set(v.name, float("nan"))
-        f.fmu.exitInitializationMode()
+        with pytest.raises(FMICallException, match="status 3"):
+            f.fmu.exitInitializationMode()
         with pytest.raises(FMICallException):
             f.step(_step_size(f))
         assert any(v.name in m for m in f.messages)
@@ -155,7 +156,7 @@ def test_terminate_reinstantiate_and_reset(fmu_dir, name):
 
 _UNLOAD_LOOP = r"""
 import shutil, sys
-from tests.fmi_util import Fmu
+from tests.helpers import Fmu
 for k in range(8):
     f = Fmu(sys.argv[1], init=False, instance=f"u{k}")
     out = next(v.name for v in f.md.modelVariables if v.causality == "output")

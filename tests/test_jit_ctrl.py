@@ -144,7 +144,7 @@ def test_fmu_outputs_of_the_two_forms_and_their_packing(warm):
     list is ControllerIo.pack of DtvscController.step's arrays."""
     from fmus.common.controller_io import ControllerIo
     from fmus.dtvsc.fmu import DtvscFmu
-    from tests.fmi_util import inprocess_adapter
+    from tests.helpers import inprocess_adapter
 
     for unwrap in (False, True):
         fmus = []

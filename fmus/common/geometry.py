@@ -19,8 +19,8 @@ TWO_PI = 2.0 * math.pi
 
 @helper
 def wrap_angle(a: float) -> float:
-    """Wrap an angle (rad) to (-pi, pi]: heading innovations and heading errors are wrapped, so a
-    turn across +-180 deg goes the short way. A kernel helper (fmus/common/jit.py): the same
+    """Wrap an angle (rad) to (-pi, pi] (docs/PAPER.md#heading-wrap): heading innovations and
+    heading errors are wrapped, so a turn across +-180 deg goes the short way. A kernel helper (fmus/common/jit.py): the same
     function in Python and in compiled kernels (math.fmod there is np.fmod, both C's exact fmod)."""
     w = math.fmod(a + math.pi, TWO_PI)
     if w <= 0.0:
@@ -119,7 +119,7 @@ def rot(psi: float) -> np.ndarray:
 
 
 def drot(psi: float) -> np.ndarray:
-    """dR/dpsi, needed by the EKF Jacobian (10) (reading notes on (9))."""
+    """dR/dpsi, needed by the EKF Jacobian (10) (docs/PAPER.md#eq-10)."""
     c, s = math.cos(psi), math.sin(psi)
     return np.array([[-s, -c, 0.0], [c, -s, 0.0], [0.0, 0.0, 0.0]])
 
@@ -127,7 +127,7 @@ def drot(psi: float) -> np.ndarray:
 def thruster_column(alpha: float, x: float, y: float) -> tuple[float, float, float]:
     """Generalized force [X, Y, N] per newton of thrust of a thruster at body
     position (x, y) pointing at azimuth alpha (rad, 0 = forward, pi/2 =
-    starboard). N = x*F_y - y*F_x (reading notes on (6))."""
+    starboard). N = x*F_y - y*F_x (docs/PAPER.md#eq-6)."""
     c, s = math.cos(alpha), math.sin(alpha)
     return c, s, x * s - y * c
 
