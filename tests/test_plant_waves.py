@@ -293,3 +293,47 @@ def test_stochastic_processes_are_functions_of_time_only():
     assert a.keys() == b.keys() and len(a) == 20
     for k in a:
         assert a[k] == pytest.approx(b[k], abs=1e-12)
+
+
+@pytest.mark.parametrize("jit", [True, False], ids=["compiled", "interpreted"])
+@pytest.mark.parametrize("mode", [1, 2])
+def test_ramp_in_covers_the_wave_motion(mode, jit):
+    """env.ramp = T_r (P5) with env.ramp_wf (the default): eta_WF is min(1, t/T_r) times the motion the
+    same sea gives without it, in eta_wf, eta and the sensors, while the low-frequency motion (which
+    eta_WF does not drive) and the sea surface are unchanged; env.ramp_wf = false keeps it at full
+    strength. Compared against the same plant with env.ramp_wf = false (same seed, same sea)."""
+    T = 2.0
+    prm = {"wave.mode": mode, "seed": 3, "env.ramp": T, "drift.enable": True}
+    assert VesselPlant(prm).params["env.ramp_wf"] is True  # the default covers the motion
+    a, b = VesselPlant(prm, jit=jit), VesselPlant({**prm, "env.ramp_wf": False}, jit=jit)
+    oa, ob = a.output_dict(), b.output_dict()
+    assert [oa[f"eta_wf.{k}"] for k in ("n", "e", "psi")] == [0.0, 0.0, 0.0]  # t = 0: no wave motion yet
+    assert abs(ob["eta_wf.n"]) + abs(ob["eta_wf.e"]) > 0.0
+    grew = 0.0
+    for i in range(15):  # steps of 0.2 s (a position and a heading sample at each step's end) to 3 s
+        a.step(0.2)
+        b.step(0.2)
+        oa, ob = a.output_dict(), b.output_dict()
+        t = a.t
+        rf = min(1.0, t / T)
+        for k in ("n", "e", "psi"):
+            assert oa[f"eta_lf.{k}"] == ob[f"eta_lf.{k}"]
+            assert oa[f"eta_wf.{k}"] == pytest.approx(rf * ob[f"eta_wf.{k}"], rel=1e-12, abs=1e-300)
+        for k in ("n", "e"):  # the sensors see eta_LF + the ramped eta_WF, with the same noise
+            assert oa[f"eta_m.{k}"] - oa[f"eta.{k}"] == pytest.approx(ob[f"eta_m.{k}"] - ob[f"eta.{k}"], abs=1e-12)
+            assert oa[f"eta.{k}"] == pytest.approx(oa[f"eta_lf.{k}"] + oa[f"eta_wf.{k}"], abs=1e-15)
+        assert oa["wave.zeta"] == ob["wave.zeta"]
+        if t < T:
+            grew = max(grew, abs(ob["eta_wf.n"] - oa["eta_wf.n"]))
+        else:
+            assert oa["eta_wf.n"] == ob["eta_wf.n"] and oa["eta_m.psi"] == ob["eta_m.psi"]
+    assert grew > 1e-6  # the ramp did change the motion before T_r
+
+
+def test_without_a_ramp_the_wave_motion_switch_changes_nothing():
+    """env.ramp = 0: env.ramp_wf has no effect; the outputs are bit-identical."""
+    a, b = VesselPlant({"seed": 4}), VesselPlant({"seed": 4, "env.ramp_wf": False})
+    for _ in range(5):
+        a.step(0.2)
+        b.step(0.2)
+        assert a.output_dict() == b.output_dict()

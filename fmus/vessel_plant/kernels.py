@@ -68,6 +68,7 @@ PARAMS = np.dtype([
     ("drift_k", "f8", (3,)),  # N, N, N.m: c_x L F0, c_y L F0, c_n L^2 F0 of (W5)
     ("a2_mean", "f8"),  # m^2: <A^2> of (W5)
     ("ramp", "f8"),  # s: T_r of (P5), 0 none
+    ("ramp_wf", "?"),  # (P5) ramps the first-order wave motion eta_WF too
     ("hull_spacing", "f8"), ("hull_inv_spacing", "f8"), ("hull_inv_half", "f8"),  # rad, 1/rad: hull windows
     ("block", "i8"),  # rows per noise block (rng.BLOCK)
     ("bias", "?"),  # the bias (3)
@@ -499,6 +500,22 @@ def outputs(p, x, wf, stg, pos_value, pos_count, head_value, head_count, thr_f, 
 
 
 @helper(error_model="numpy")
+def ramp_factor(p, t):
+    """min(1, t / T_r) of the ramp-in (P5), 1 without a ramp (T_r = 0)."""
+    return min(1.0, t / p.ramp) if p.ramp > 0.0 else 1.0
+
+
+@helper(error_model="numpy")
+def ramp_motion(p, t, w0, w1, w2):
+    """eta_WF = (w0, w1, w2) at time t times the ramp-in (P5) where it covers the wave motion
+    (p.ramp_wf) and t < T_r; unchanged otherwise."""
+    if p.ramp_wf and p.ramp > 0.0 and t < p.ramp:
+        rf = t / p.ramp
+        return w0 * rf, w1 * rf, w2 * rf
+    return w0, w1, w2
+
+
+@helper(error_model="numpy")
 def environment(p, fp, L, stages, knots, nk, j0, t0, nt):
     """The state-independent forcing at the stage times: the drift's F0 factor (W5) and U(t)^2 of
     the wind (V2), both times the ramp (P5), and the bias (3) between the grid knots j0, ...
@@ -506,7 +523,7 @@ def environment(p, fp, L, stages, knots, nk, j0, t0, nt):
     ramping = p.ramp > 0.0 and t0 < p.ramp
     for k in range(nt):
         st = stages[k]
-        rf = min(1.0, st.t / p.ramp) if ramping else 1.0  # (P5)
+        rf = ramp_factor(p, st.t) if ramping else 1.0  # (P5)
         if p.drift:
             f = (st.zeta * st.zeta + st.disp * st.disp) * (1.0 / p.a2_mean) if p.drift_slow else 1.0
             st.drift = f * rf if ramping else f
@@ -596,7 +613,7 @@ def plant_step(par, state, lay, fp, ip, stages, nodes, knots):
             lin_step(p.lin_ad, p.lin_ld, knots[q].lin, nw[j0 + q - base], knots[q + 1].lin)
     environment(p, fp, L, stages, knots, nk, j0, t0, nt)
     if p.ramp > 0.0 and t0 < p.ramp:  # (P5): the current ramped in per communication step
-        vc *= min(1.0, stages[0].t / p.ramp)
+        vc *= ramp_factor(p, stages[0].t)
     bc = inp[I_BC]
     # ---- RK4 over the nodes
     xe = rk4(p, s, stages, nodes, m, vc, math.cos(bc), math.sin(bc))
@@ -641,6 +658,7 @@ def plant_step(par, state, lay, fp, ip, stages, nodes, knots):
                 return NEED_WINDOW
         elif p.wave_mode == 2:
             w0, w1, w2 = lin_motion(p, knots, nk, j0, nd.t)
+        w0, w1, w2 = ramp_motion(p, nd.t, w0, w1, w2)  # (P5)
         nd.wf[0], nd.wf[1], nd.wf[2] = w0, w1, w2
     # ---- sensors at their nodes (eta = eta_LF + eta_WF, plus keyed noise; a dropout keeps the last)
     pos_next, pos_count, head_next, head_count = s.pos_next, s.pos_count, s.head_next, s.head_count
@@ -730,6 +748,7 @@ def plant_outputs_at_start(par, state, lay, fp, ip, stages, nodes, knots):
             return NEED_WINDOW
     elif p.wave_mode == 2:
         w0, w1, w2 = lin_motion(p, knots, 1, s.j, t)
+    w0, w1, w2 = ramp_motion(p, t, w0, w1, w2)  # (P5)
     wf = nodes[0].wf
     wf[0], wf[1], wf[2] = w0, w1, w2
     s.pos_value[0], s.pos_value[1] = s.x[0] + w0, s.x[1] + w1

@@ -16,8 +16,10 @@ irrotational current constant in {n} (Fossen 2011, sec. 10.3, Property 10.1):
     eta_LF' = R(psi) nu,   paper (2)                                                    (P3)
     tau = tau_thr (6) + tau_drift (W5) + tau_wind (V3) + R(psi)^T b,  b' = w_b  paper (3)  (P4)
     ramp-in (env.ramp = T_r > 0): drift and wind force and the current speed x min(1, t/T_r),
-    the current per communication step, the forces per RK4 stage: a simulation that starts at
-    rest in a storm starts without an impulse (time-domain capability practice)             (P5)
+    the current per communication step, the forces per RK4 stage, and (env.ramp_wf, default
+    true) the first-order wave motion eta_WF at each node: a simulation that starts at rest in
+    a storm starts without an impulse and its wave filter starts in a growing sea, not a full
+    one (time-domain capability practice); the elevation wave.zeta is the sea's, not ramped  (P5)
 
 with zero current, no drift and no bias, (P1')+(P3) is exactly the paper's (1)-(2).
 
@@ -180,6 +182,7 @@ class VesselPlant:
         self._drift = (float(p["drift.cx"]) * L * f0, float(p["drift.cy"]) * L * f0, float(p["drift.cn"]) * L * L * f0)
         self.wind = Wind(p, self.seed)  # wind.py, (V1)-(V4); inactive at wind.speed = 0
         self.ramp = float(p["env.ramp"])  # s, (P5)
+        self.ramp_wf = bool(p["env.ramp_wf"])  # (P5) covers eta_WF too
         self.lin = None
         if self.wave_mode == 2:
             ks = ("n", "e", "psi")
@@ -218,7 +221,7 @@ class VesselPlant:
             "X_uu": self._nl[5], "Y_vv": self._nl[6], "N_rr": self._nl[7], "harmonics": hw is not None,
             "wave_mode": self.wave_mode, "point_body": self._point_body, "cos_beta": self._cb, "sin_beta": self._sb,
             "rao": self.rao, "drift": self.drift_on, "drift_slow": self.drift_slow, "drift_k": self._drift,
-            "a2_mean": hw.a2_mean if hw is not None else 1.0, "ramp": self.ramp, "block": _rng.BLOCK,
+            "a2_mean": hw.a2_mean if hw is not None else 1.0, "ramp": self.ramp, "ramp_wf": self.ramp_wf, "block": _rng.BLOCK,
             "bias": self.bias_on, "bias_sd": self._bsd, "thr": bank.record_values(), "wind": self.wind.record_values(),
         }
         if hw is not None and not self._point_body:

@@ -152,8 +152,10 @@ def plant_param_vars() -> list[Var]:
            "astern (1994, offshore supply vessel), eq. (V4)", 0.01, 5.0),
         _r("wind.delta", BLENDERMANN_OSV["delta"], "1", "Blendermann cross-force parameter (1994, offshore supply "
            "vessel), eq. (V4)", 0.0, 1.0),
-        _r("env.ramp", 0.0, "s", "ramp-in time of wind, wave drift and current from t = 0 (model.py (P5)); "
-           "0 = all at full strength from the start", 0.0, 1e5),
+        _r("env.ramp", 0.0, "s", "ramp-in time of wind, wave drift, current and (env.ramp_wf) wave motion from t = 0 "
+           "(model.py (P5)); 0 = all at full strength from the start", 0.0, 1e5),
+        _b("env.ramp_wf", True, "the ramp-in env.ramp also covers the first-order wave motion eta_WF (model.py "
+           "(P5)); false: wind, drift and current only, eta_WF at full strength from t = 0"),
         _r("rho_air", RHO_AIR, "kg/m3", "air density for the wind force (ISO standard atmosphere)", 0.5, 2.0),
         _b("bias.enable", False, "random-walk bias b' = w_b, paper (3), earth frame; tau_env += R(psi)^T b"),
     ]
