@@ -1,6 +1,6 @@
 """Wave-model identification: accuracy statistics and cost. Prints figures only.
 
-    .venv/bin/python -m benchmarks.bench_wave_id [--seeds 30]
+    python -m benchmarks.bench_wave_id [--seeds 30]
 
 For the 2nd-order model's own output (moderate sea, omega0 = 0.9 rad/s full scale x
 sqrt(30), lambda = 0.1) and for a JONSWAP sum of harmonics (gamma 3.3, Hs 1 m full
@@ -8,7 +8,7 @@ scale), at window lengths of 1, 2 and 3 identification intervals (219 s each, 20
 full scale): median and sd of the estimate / truth, the fraction of windows meeting
 omega0 5 %, lambda 25 %, sigma 15 %, the fraction refused, and the
 coverage of the 95 % intervals. Then, in the loop (Case 2 conditions, plant + filter,
-``master.studies.wave_id_study.run_case2``), per seed: the re-identified omega0 / the
+``benchmarks.wave_id_study.run_case2``), per seed: the re-identified omega0 / the
 response-spectrum peak per DOF (the filter started 30 % low) and the wave-band power of
 eta_hat against the correctly tuned filter (re-identified and still mistuned, dB).
 Then the cost of one identification (3 DOFs).
@@ -22,8 +22,8 @@ import time
 import numpy as np
 
 from fmus.mr_ekf import wave_id as W
-from master.studies.wave_id_study import (SQ30, WINDOW, fossen_reference, gen_jonswap, run_case2, sim_second_order,
-                                          wave_content_db)
+from benchmarks.wave_id_study import run_case2, wave_content_db
+from tests.helpers import SQ30, WINDOW, fossen_reference, gen_jonswap, sim_second_order
 
 
 def run(kind, n_win, seeds):

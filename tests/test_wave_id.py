@@ -29,7 +29,7 @@ import pytest
 
 from fmus.common.errors import ParameterError
 from fmus.mr_ekf import wave_id as W
-from master.studies.wave_id_study import SQ30, WINDOW, fossen_reference, gen_jonswap, jonswap, sim_second_order
+from tests.helpers import SQ30, WINDOW, fossen_reference, gen_jonswap, jonswap, sim_second_order
 
 TOL = {"omega0": 0.05, "lam": 0.25, "sigma": 0.15}
 FS_POS = 5.0  # Hz, position fix rate (DESIGN.md default)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from master import cli
-from master.studies.wave_id_study import SQ30, fossen_reference, gen_jonswap
+from tests.helpers import SQ30, fossen_reference, gen_jonswap
 
 
 def _write_csv(path, t, n, e, psi, pos_count, head_count):

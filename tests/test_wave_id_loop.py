@@ -27,7 +27,7 @@ import pytest
 from fmus.mr_ekf import wave_id as W
 from fmus.mr_ekf.ekf import EkfParams, MrEkf
 from fmus.vessel_plant import model as plant_mod
-from master.studies.wave_id_study import H, POS_STD, make_plant, plant_reference, run_case2, wave_content_db
+from benchmarks.wave_id_study import H, POS_STD, make_plant, plant_reference, run_case2, wave_content_db
 from tests.fmi_util import Fmu
 
 

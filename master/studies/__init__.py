@@ -9,8 +9,7 @@
 * :mod:`~master.studies.campaign`: campaigns on local processes or Dask;
 * :mod:`~master.studies.profile`, :mod:`~master.studies.bench`: the benchmark;
 * :mod:`~master.studies.plots`: the plots of a run;
-* :mod:`~master.studies.timeseries`: the one reader of a run's timeseries.csv;
-* :mod:`~master.studies.wave_id_study`: wave-identification truth and the Case 2 loop (tests, benchmark).
+* :mod:`~master.studies.timeseries`: the one reader of a run's timeseries.csv.
 
 Studies depend on :mod:`master.engine` and :mod:`master.system`, never on :mod:`master.cli`.
 """

@@ -1,15 +1,8 @@
-"""Wave-model identification study: sea-state truth and the Case 2 loop.
+"""Wave-model identification study: the Case 2 loop, shared by the benchmark
+(benchmarks/bench_wave_id.py) and the in-loop tests (tests/test_wave_id_loop.py), so both
+measure the same thing. The truth generators it uses are the shared test helpers
+(tests/helpers.py), written independently of :mod:`fmus.mr_ekf.wave_id`.
 
-Shared by the tests (tests/test_wave_id*.py) and the benchmark
-(benchmarks/bench_wave_id.py), so both measure the same thing.
-
-* Truth generators, written independently of :mod:`fmus.mr_ekf.wave_id` (the
-  code under study): an exact (Van Loan) discretisation of the 2nd-order wave
-  model (Fossen 2011 eq. 8.121, the paper's (4)) driven by white noise of known
-  intensity; a sum-of-harmonics JONSWAP sea; and the "true" 2nd-order parameters
-  of a spectrum by Fossen's approximation (Fossen 2011 Sec. 8.2.4: omega0 =
-  peak, sigma = sqrt(max S), lambda by least squares), computed by brute-force
-  grid search.
 * The in-loop Case 2 run (:func:`run_case2`): the in-process plant
   (fmus.vessel_plant, JONSWAP harmonic waves) and three MR-EKFs (correctly
   tuned, re-identified, mistuned 30 % low in omega0), open loop, with the
@@ -25,94 +18,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import linalg
 
 from fmus.mr_ekf import wave_id as W
 from fmus.mr_ekf.ekf import EkfParams, MrEkf
 from fmus.vessel_plant import model as plant_mod
 from fmus.vessel_plant import waves as waves_mod
+from tests.helpers import fossen_grid
 
-SQ30 = math.sqrt(30.0)  # Froude time scale factor at 1:30
-WINDOW = 1200.0 / SQ30  # s, 20 min full scale: one identification window
 H = 0.1  # s, filter and loop step of the Case 2 loop
 POS_STD = 1e-3  # m, position-fix noise of the Case 2 loop (optical tracking as in MCLab)
 
 
-# ----------------------------------------------------------------- truth generators
-def sim_second_order(w0, lam, sig, fs, T, q, r, seed):
-    """Exact discretisation of h(s) = K s/(s^2 + 2 lam w0 s + w0^2), K = 2 lam w0 sig,
-    driven by white noise of intensity q; stationary start; plus white noise var r."""
-    rng = np.random.default_rng(seed)
-    A = np.array([[0.0, 1.0], [-w0 ** 2, -2 * lam * w0]])
-    E = np.array([[0.0], [2 * lam * w0 * sig]])
-    h = 1.0 / fs
-    # Van Loan: expm([[-A, q E E'], [0, A']] h)
-    Z = np.block([[-A, q * E @ E.T], [np.zeros((2, 2)), A.T]])
-    F = linalg.expm(Z * h)
-    Ad = F[2:, 2:].T
-    Qd = Ad @ F[:2, 2:]
-    Qd = 0.5 * (Qd + Qd.T)
-    Pinf = linalg.solve_continuous_lyapunov(A, -q * E @ E.T)
-    L = np.linalg.cholesky(Qd + 1e-30 * np.eye(2))
-    x = np.linalg.cholesky(Pinf + 1e-30 * np.eye(2)) @ rng.standard_normal(2)
-    n = int(round(T * fs))
-    y = np.empty(n)
-    noise = rng.standard_normal((n, 2))
-    for k in range(n):
-        y[k] = x[1]
-        x = Ad @ x + L @ noise[k]
-    return y + math.sqrt(r) * rng.standard_normal(n), Pinf[1, 1]
-
-
-def jonswap(w, Hs, w0, gamma=3.3):
-    """JONSWAP, one-sided per rad/s (MSS waveSpectrum form: alpha = 5/16 Hs^2 w0^4 / g^2,
-    spectral width 0.07 / 0.09), normalised by (1 - 0.287 ln gamma) so that Hs holds
-    (Goda). Peak exactly at w0."""
-    w = np.asarray(w, float)
-    s = np.where(w <= w0, 0.07, 0.09)
-    Y = np.exp(-((w - w0) ** 2) / (2 * s ** 2 * w0 ** 2))
-    return 5 / 16 * Hs ** 2 * w0 ** 4 * w ** -5.0 * np.exp(-1.25 * (w0 / w) ** 4) * gamma ** Y * (1 - 0.287 * math.log(gamma))
-
-
-def gen_jonswap(Hs, w0, fs, T, seed, noise_sd, gain=1.0, N=1500):
-    """Sum of N harmonics, amplitudes sqrt(2 S dw), random phases, frequencies drawn
-    uniformly inside each bin (no periodicity). gain is an RAO-like constant."""
-    rng = np.random.default_rng(seed)
-    edges = np.linspace(0.3 * w0, 5.0 * w0, N + 1)
-    dw = np.diff(edges)
-    w = edges[:-1] + dw * rng.random(N)
-    a = gain * np.sqrt(2 * jonswap(w, Hs, w0) * dw)
-    ph = rng.uniform(0, 2 * np.pi, N)
-    t = np.arange(int(round(T * fs))) / fs
-    x = np.zeros_like(t)
-    for i in range(0, N, 500):
-        x += (a[i:i + 500, None] * np.cos(w[i:i + 500, None] * t[None, :] + ph[i:i + 500, None])).sum(0)
-    return x + noise_sd * rng.standard_normal(t.size)
-
-
-def fossen_reference(Hs, w0, gain=1.0):
-    """Fossen 2011 Sec. 8.2.4 on the analytic curve, by brute force (independent of
-    wave_id): omega0 = argmax S on a fine grid, sigma = sqrt(max S), lambda = grid
-    minimiser of the squared error."""
-    w = np.linspace(0.2 * w0, 5 * w0, 40001)
-    S = gain ** 2 * jonswap(w, Hs, w0)
-    i = int(np.argmax(S))
-    wp, sig = w[i], math.sqrt(S[i])
-    lams = np.linspace(0.03, 0.4, 3701)
-    err = [np.sum((S - 4 * (l * wp * sig) ** 2 * w ** 2 / ((wp ** 2 - w ** 2) ** 2 + 4 * (l * wp * w) ** 2)) ** 2) for l in lams]
-    return wp, float(lams[int(np.argmin(err))]), sig
-
-
 # ----------------------------------------------------------------- the Case 2 loop
-def fossen_grid(w, S):
-    i = int(np.argmax(S))
-    wp, sig = w[i], math.sqrt(S[i])
-    lams = np.linspace(0.02, 1.0, 4901)
-    err = [np.sum((S - 4 * (l * wp * sig) ** 2 * w ** 2 / ((wp ** 2 - w ** 2) ** 2 + 4 * (l * wp * w) ** 2)) ** 2)
-           for l in lams]
-    return wp, float(lams[int(np.argmin(err))]), sig
-
-
 def plant_reference(pl):
     """Fossen's approximation of each analytic response spectrum (the vessel holds psi = 0,
     so the body frame is {n} and beta_r = beta)."""
