@@ -9,7 +9,8 @@ under test):
   :func:`gen_jonswap`);
 * the "true" 2nd-order parameters of a spectrum by Fossen's approximation (Fossen 2011
   Sec. 8.2.4: omega0 = peak, sigma = sqrt(max S), lambda by least squares), computed by
-  brute-force grid search (:func:`fossen_reference`, :func:`fossen_grid`).
+  brute-force grid search (:func:`fossen_reference`, :func:`fossen_grid`), and by least
+  squares of all three parameters (:func:`fossen_ls`).
 
 Units: rad/s, m, s; model scale (Froude 1:30) unless named full scale.
 """
@@ -18,7 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import linalg
+from scipy import linalg, optimize
 
 SQ30 = math.sqrt(30.0)  # Froude time scale factor at 1:30
 WINDOW = 1200.0 / SQ30  # s, 20 min full scale: one identification window
@@ -89,9 +90,37 @@ def fossen_reference(Hs, w0, gain=1.0):
 
 
 def fossen_grid(w, S):
+    """Fossen 2011 Sec. 8.2.4 on a sampled spectrum S(w) (one-sided, per rad/s): omega0 = the
+    grid's argmax, sigma = sqrt(max S), lambda minimising the squared error, by grid search in
+    two passes (steps of 0.01 on [0.02, 1], then of 1e-4 around the best). Returns
+    (omega0 rad/s, lambda, sigma)."""
+    w, S = np.asarray(w, float), np.asarray(S, float)
     i = int(np.argmax(S))
-    wp, sig = w[i], math.sqrt(S[i])
-    lams = np.linspace(0.02, 1.0, 4901)
-    err = [np.sum((S - 4 * (l * wp * sig) ** 2 * w ** 2 / ((wp ** 2 - w ** 2) ** 2 + 4 * (l * wp * w) ** 2)) ** 2)
-           for l in lams]
-    return wp, float(lams[int(np.argmin(err))]), sig
+    wp, sig = float(w[i]), math.sqrt(float(S[i]))
+
+    def best(lams):
+        err = [np.sum((S - 4 * (l * wp * sig) ** 2 * w ** 2 / ((wp ** 2 - w ** 2) ** 2 + 4 * (l * wp * w) ** 2)) ** 2)
+               for l in lams]
+        return float(lams[int(np.argmin(err))])
+
+    lam = best(np.linspace(0.02, 1.0, 99))
+    lam = best(np.linspace(max(0.02, lam - 0.01), lam + 0.01, 201))
+    return wp, lam, sig
+
+
+def fossen_ls(w, S):
+    """The 2nd-order spectrum P(omega) = 4 (l w0 s)^2 w^2 / ((w0^2 - w^2)^2 + 4 (l w0 w)^2)
+    closest to S in least squares, all three parameters free (Fossen and Perez's fitting
+    criterion; for a JONSWAP-shaped S within 1-3 % of :func:`fossen_grid`'s). Started from
+    :func:`fossen_grid`. Returns (omega0 rad/s, lambda, sigma)."""
+    w, S = np.asarray(w, float), np.asarray(S, float)
+    w0, lam, sig = fossen_grid(w, S)
+    smax = float(S.max())
+
+    def r(p):
+        return (4 * (p[1] * p[0] * p[2]) ** 2 * w ** 2
+                / ((p[0] ** 2 - w ** 2) ** 2 + 4 * (p[1] * p[0] * w) ** 2) - S) / smax
+
+    res = optimize.least_squares(r, [w0, lam, sig], bounds=([1e-6, 1e-4, 0.0], [np.inf, 5.0, np.inf]),
+                                 x_scale="jac", xtol=1e-12, ftol=1e-12)
+    return float(res.x[0]), float(res.x[1]), float(res.x[2])

@@ -698,10 +698,11 @@ def test_filter_fmu_outputs_equal_the_model_by_name(nt):
 
 
 def test_wave_identifier_due_and_window_trim_equal_the_plain_formulation():
-    """WaveIdentifier.due tests the trigger before the window (the same verdict as
-    `full and trigger`), and observe trims from the oldest sample only when it is due; both
-    against the plain formulation along a record with a dropout, a heading turn and ids."""
-    from fmus.mr_ekf.wave_id import LoopConfig, WaveIdentifier
+    """WaveIdentifier.due tests the time since the last run before the record (the same verdict
+    as the plain schedule: long enough, then start-up every retry, the first full window, then
+    every interval), and observe trims from the oldest sample only; both against the plain
+    formulation along a record with a dropout, a heading turn and identifications."""
+    from fmus.mr_ekf.wave_id import IdConfig, LoopConfig, WaveIdentifier
 
     def trim_reference(w, t):  # observe's former trim: scan from the first sample
         t0 = t - w.cfg.window
@@ -714,10 +715,13 @@ def test_wave_identifier_due_and_window_trim_equal_the_plain_formulation():
                 for c in cols:
                     c.popleft()
 
-    cfg = LoopConfig(interval=30.0, window=20.0, heading_threshold=0.1)
+    idc = IdConfig(min_window=5.0, min_periods=5.0)  # min_record 10.8 s
+    cfg = LoopConfig(interval=30.0, window=20.0, retry=3.0, heading_threshold=0.1, id=idc)
+    need = idc.min_record
     w, ref = WaveIdentifier(cfg), WaveIdentifier(cfg)  # ref: records untrimmed, then the former trim
-    big = LoopConfig(interval=30.0, window=1e6, heading_threshold=0.1)
+    big = LoopConfig(interval=30.0, window=1e6, retry=3.0, heading_threshold=0.1, id=idc)
     verdicts = set()
+    last_full = False
     for k in range(900):
         t = 0.1 * k
         pos_new, head_new = k % 2 == 0 and not 200 <= k < 260, not 400 <= k < 420
@@ -730,15 +734,26 @@ def test_wave_identifier_due_and_window_trim_equal_the_plain_formulation():
         trim_reference(ref, t)  # ... then the former trim
         assert [list(a) for a in (w.tp, w.n, w.e, w.th, w.psi)] == [list(a) for a in (ref.tp, ref.n, ref.e, ref.th,
                                                                                       ref.psi)], k
-        full = any(len(ts) > 1 and (ts[-1] - ts[0]) * (1.0 + 1.5 / (len(ts) - 1)) >= w.cfg.window
+        chans = [ts for ts in (w.tp, w.th) if len(ts) > 1]
+        enough = bool(chans) and all((ts[-1] - ts[0]) * len(ts) / (len(ts) - 1) >= need - 1e-9 for ts in chans)
+        full = any(len(ts) > 1 and (ts[-1] - ts[0]) * (1.0 + 1.5 / (len(ts) - 1)) >= w.cfg.window - 1e-9
                    for ts in (w.tp, w.th))
-        want = full and (w.heading_pending or t - w.last_id >= w.cfg.interval - 1e-9)
+        since = math.inf if w.last_id is None else t - w.last_id
+        if not enough or since < 3.0 - 1e-9:
+            want = False
+        elif full:
+            want = not last_full or since >= 30.0 - 1e-9
+        else:
+            want = since >= 3.0 - 1e-9
         got = w.due(t)
         assert got is want, (k, got, want)
         verdicts.add((full, got))
         if got:  # as step() does after an identification
-            w.last_id, w.heading_pending = t, False
-    assert verdicts == {(False, False), (True, False), (True, True)}
+            w.last_id, w._last_full, last_full = t, full, full
+        if w.t_start == t and k:  # a heading change restarted the record
+            last_full = w._last_full = False
+    assert verdicts == {(False, False), (False, True), (True, False), (True, True)}
+    assert w.heading_triggers == 1
 
 
 # ---------------------------------------------------------------------------

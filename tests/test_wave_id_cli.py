@@ -64,7 +64,7 @@ def test_identify_command_refuses_white_noise(tmp_path, capsys):
     rc = cli.main(["identify", str(path), "--out", str(tmp_path)])
     text = capsys.readouterr().out
     assert rc == 1
-    assert text.count("REFUSED: no clear peak") == 3
+    assert text.count("NOT IDENTIFIABLE: no clear peak") == 3
 
 
 def test_identify_command_bad_columns(tmp_path, capsys):

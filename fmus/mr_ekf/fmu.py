@@ -216,6 +216,9 @@ class MrEkfFmu(FmuAdapter):
         self._wave_seen = None  # the model's wave_params_l that _wave_in_vr_order was made from
         self._wave_in_vr_order: list = []
         self.wave_id = _make_wave_id(params, self.model)  # None if disabled
+        if self.wave_id is not None:  # the class prior may have set the model: the wave.* parameters show it
+            for i, val in zip(self._wave_vrs, self.model.wave_params_l):
+                self._v[i] = val
 
     def _outputs(self) -> list[Any]:
         m = self.model
@@ -233,6 +236,7 @@ class MrEkfFmu(FmuAdapter):
             + [m.pos_updates, m.head_updates, m.pos_rejected, m.head_rejected, m.reacquired]
             + ([wid.runs, wid.updates, wid.refusals] if wid is not None else [0, 0, 0])
             + m.wave_params_l  # = _wave_id_values(wid, m), without three tolist() per step
+            + (wid.out_l if wid is not None else _WID_OFF)
         )
 
     def initial_outputs(self):
@@ -291,57 +295,88 @@ class MrEkfFmu(FmuAdapter):
 
 
 # ---------------------------------------------------------------------------
-# wave identification variables (owned by fmus/mr_ekf/wave_id.py's author)
+# wave identification variables (fmus/mr_ekf/wave_id.py, docs/WAVE_ID.md)
 # ---------------------------------------------------------------------------
 _SEA_STATES = ("any", "calm", "moderate", "high")
+_WID_OFF = [WID.STATUS_PRIOR] * 3 + [0.0] * 3  # wave_id.status.*, wave_id.snr.* with identification off
 
 
 def _wave_id_params() -> list[Var]:
     return [
-        _par("wave_id.enabled", False, None, "re-identify the wave model (4) in the loop from eta_m "
+        _par("wave_id.enabled", False, None, "identify the wave model (4) in the loop from eta_m "
              "(Fossen & Perez 2009, paper Sec. 2.2; docs/WAVE_ID.md)", typ="Boolean"),
-        _par("wave_id.interval", WID.INTERVAL_DEFAULT, "s", "time between identifications; default 20 min "
-             "full scale (paper Sec. 2.2) Froude-scaled: 1200/sqrt(30) s", 1.0, 1e6),
+        _par("wave_id.interval", WID.INTERVAL_DEFAULT, "s", "time between identifications once the record spans "
+             "a full window; default 20 min full scale (paper Sec. 2.2) Froude-scaled: 1200/sqrt(30) s",
+             1.0, 1e6),
         _par("wave_id.window", WID.INTERVAL_DEFAULT, "s", "length of the recorded eta_m window used by one "
              "identification (default = interval)", 1.0, 1e6),
+        _par("wave_id.retry", 0.0, "s", "start-up cadence: from the first usable record (25 periods of the "
+             "band's lower edge) until it spans a full window, identify every retry s on all that is "
+             "recorded; 0 = 1 min full scale, 60/sqrt(wave_id.scale) s", 0.0, 1e6),
         _par("wave_id.heading_threshold", WID.HEADING_THRESHOLD_DEFAULT, "rad", "a heading change larger than "
-             "this restarts the window and re-identifies when it is full (assumption: 10 deg)", 1e-3, 3.1416),
+             "this restarts the record, keeps the wave model and resumes the start-up cadence "
+             "(assumption: 10 deg)", 1e-3, 3.1416),
         _par("wave_id.sea_state", 0, None, "Table 1 band a credible spectral peak must lie in: 0 any "
              "(0.53-1.8 rad/s full scale), 1 calm, 2 moderate, 3 high", 0, 3, typ="Integer"),
+        _par("wave_id.prior", 0, None, "initial wave model: 0 the wave.* parameters; 1 the Table 1 class of "
+             "wave_id.sea_state (1-3): omega0 = band centre, sigma n, e = the class's mid-band JONSWAP "
+             "elevation (long-wave upper bound), psi and lambda from wave.*", 0, 1, typ="Integer"),
         _par("wave_id.scale", WID.FROUDE_SCALE_DEFAULT, "1", "Froude scale of the Table 1 bands: "
              "omega_model = omega_full sqrt(scale); 30 = CS3, 1 = full scale", 1.0, 1000.0),
-        _par("wave_id.min_peak_ratio", 10.0, "1", "refuse unless PSD peak / noise floor >= this (10 dB)",
+        _par("wave_id.min_peak_ratio", 10.0, "1", "not identifiable unless PSD peak / noise floor >= this (10 dB)",
              1.0, 1e6),
+        _par("wave_id.min_snr", 1.0, "1", "not identifiable unless the wave motion's std is at least this "
+             "multiple of the sensor noise's (R.n, R.e, R.psi)", 0.0, 1e3),
     ]
 
 
 def _wave_id_outputs() -> list[Var]:
     v = [_out("wave_id.runs", "1", "identifications run so far", "Integer"),
          _out("wave_id.updates", "1", "DOF wave models updated by identification so far", "Integer"),
-         _out("wave_id.refusals", "1", "DOF identifications refused as not credible so far", "Integer")]
+         _out("wave_id.refusals", "1", "DOF identifications refused (not identifiable included) so far", "Integer")]
     for k, d in enumerate(_DOF):
         v.append(_out(f"wave_id.omega0.{d}", "rad/s", f"wave model (4) omega0 in use, {d}"))
     for k, d in enumerate(_DOF):
         v.append(_out(f"wave_id.lambda.{d}", "1", f"wave model (4) lambda in use, {d}"))
     for k, d in enumerate(_DOF):
         v.append(_out(f"wave_id.sigma.{d}", _U_ETA[k], f"wave model (4) sigma in use (unit-intensity w_w), {d}"))
+    for d in _DOF:
+        v.append(_out(f"wave_id.status.{d}", "1", f"wave model in use, {d}: 0 the prior (parameters or class; not "
+                      f"identified yet), 1 identified, 2 not identifiable at the last identification (wave motion "
+                      f"not above the sensor noise: the model kept, its sigma at most what the data allow)",
+                      "Integer"))
+    for d in _DOF:
+        v.append(_out(f"wave_id.snr.{d}", "1", f"wave-motion std / sensor-noise std at the last identification, {d} "
+                      f"(0 before the first)"))
     return v
 
 
 def _wave_id_values(wid, m) -> list[Any]:
     """The wave_id.* outputs (reference for the inlined form in MrEkfFmu._outputs)."""
     c = (wid.runs, wid.updates, wid.refusals) if wid is not None else (0, 0, 0)
-    return list(c) + m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist()
+    st = (list(wid.status) + list(wid.snr)) if wid is not None else _WID_OFF
+    return list(c) + m.omega0.tolist() + m.lam.tolist() + m.sigma.tolist() + st
 
 
 def _make_wave_id(p: dict[str, Any], model):
+    """The identifier of the wave_id.* parameters (None if disabled); with wave_id.prior = 1 it
+    sets the model's initial wave model from the Table 1 class (WID.class_prior)."""
     if not p["wave_id.enabled"]:
         return None
+    sea = _SEA_STATES[int(p["wave_id.sea_state"])]
+    scale = float(p["wave_id.scale"])
     cfg = WID.LoopConfig(
-        interval=float(p["wave_id.interval"]), window=float(p["wave_id.window"]),
+        interval=float(p["wave_id.interval"]), window=float(p["wave_id.window"]), retry=float(p["wave_id.retry"]),
         heading_threshold=float(p["wave_id.heading_threshold"]), q_filter=1.0,
-        id=WID.IdConfig(sea_state=_SEA_STATES[int(p["wave_id.sea_state"])], scale=float(p["wave_id.scale"]),
-                        min_peak_ratio=float(p["wave_id.min_peak_ratio"])))
+        id=WID.IdConfig(sea_state=sea, scale=scale, min_peak_ratio=float(p["wave_id.min_peak_ratio"]),
+                        min_snr=float(p["wave_id.min_snr"])))
+    if int(p["wave_id.prior"]) == 1:
+        if sea == "any":
+            raise ParameterError("wave_id.prior = 1 needs a Table 1 class: wave_id.sea_state 1 (calm), "
+                                 "2 (moderate) or 3 (high), not 0 (any)")
+        w0, sig = WID.class_prior(sea, scale)
+        su = WID.sigma_for_intensity(sig, cfg.q_filter)
+        model.set_wave_model([w0] * 3, model.lam, [su, su, float(model.sigma[2])])
     r = model.Rdiag
     return WID.WaveIdentifier(cfg, noise_var={"n": float(r[0]), "e": float(r[1]), "psi": float(r[2])})
 

@@ -68,9 +68,14 @@ Pipeline of :func:`identify_dof` (each step is documented where it is coded):
    the Hann window's equivalent noise bandwidth, 1.5 bins, because Welch bins
    of overlapping Hann segments are correlated);
 6. refusal (``DofFit.ok = False`` with a ``reason``): too short or gappy
-   window, no clear peak above the noise floor (peak / floor below
-   ``min_peak_ratio``), fit not converged or at a bound, R^2 below ``min_r2``,
-   confidence too wide, spectral peak (highest Welch bin) outside the
+   window; **not identifiable** (``DofFit.identifiable = False``): the wave
+   motion is not above the sensor noise, i.e. its std (the detrended variance in
+   the fit band less the white noise's share, ``DofFit.wave_std``) is below
+   ``min_snr`` x the noise std (``DofFit.snr``), or there is no clear peak above
+   the noise floor (peak / floor below ``min_peak_ratio``); fit not converged or
+   at a bound, R^2 below ``min_r2``, confidence too wide (omega0 not located
+   within max(10 %, lambda), lambda not determined at all), spectral peak
+   (highest Welch bin) outside the
    Froude-scaled Table 1 band of the chosen sea state (with a relative
    ``band_margin``). The band is checked on the *spectral peak*, not on the
    fitted omega0: Table 1 bands are wave modal frequencies, and a response
@@ -221,19 +226,41 @@ class IdConfig:
                    of 18 averaged segments (36 degrees of freedom) exceeds the median by a factor
                    of about 1 + 3 sqrt(2/36) = 1.7; a wave peak is orders of magnitude above it.
     min_r2         refuse a fit with R^2 below this (-), 0.5.
-    max_rel_ci     refuse if the 95 % half-width of omega0 / omega0 exceeds this (-), 0.1.
+    max_rel_ci     refuse if the 95 % half-width of omega0 exceeds max(max_rel_ci, lambda) x omega0
+                   (-), 0.1: the peak must be located within 10 %, or, if it is broader, within its
+                   half-power half-width lambda omega0 (P(omega0 (1 +- lambda)) ~ sigma^2 / 2).
+                   A broad response (lambda ~ 0.4-0.7: the yaw of a hull short against the waves,
+                   driven by their slope, omega^4 S) has no sharper location to give; its model
+                   is insensitive to omega0 within that width.
     weighting      "linear" (Fossen's criterion, default) or "log".
     fit_floor      fit a constant measurement-noise floor (paper (8): w_eta is white).
     window_correction  fit the Welch expectation of the model (model PSD convolved with the
                    Hann spectral window) instead of the model itself: removes the
                    resolution bias on a narrow (JONSWAP gamma = 3.3) peak.
-    max_rel_ci_lam refuse if the 95 % half-width of lambda / lambda exceeds this (-), 1.0:
-                   the interval then contains lambda = 0, i.e. lambda is undetermined. (The
-                   single-window spread of lambda is ~20 % at 1 sd, so a tighter bound would
-                   refuse fits that are merely noisy.)
+    max_rel_ci_lam refuse if the 95 % half-width of lambda / lambda exceeds this (-), 2.0: lambda
+                   is then not determined at all. At 1.0 the interval would merely touch
+                   lambda = 0, which the first minutes of a record often do while omega0 is
+                   already clear: the start-up identifications of 25-40 periods of a high sea
+                   (half-widths 1.1-1.3 lambda, measured in the paper system's loop); a later,
+                   longer record refines lambda. (The single-window spread of lambda is ~20 % at
+                   1 sd for a 20 min window.)
     alias_terms    number of spectral images each side in the sampled model (-), 3.
     min_window     shortest usable window (s) and (see min_periods) ...
-    min_periods    ... at least this many periods of the lower band edge (-).
+    min_periods    ... at least this many periods of the lower band edge (-), 25: 4.3 min full
+                   scale in the high band, 2.9 min in the moderate one, so that a first estimate
+                   comes within minutes (measured on the plant's motion by
+                   ``python -m benchmarks.bench_wave_id``: omega0 within 10 % from the first
+                   accepted fit on; sigma scatters more on short windows and is refined as the
+                   record grows, see docs/WAVE_ID.md).
+    min_segment_periods  shortest Welch segment, in periods of the lower band edge (-), 6: on a
+                   short window window / 9.5 would leave segments of 2-3 periods, whose bins
+                   (spacing omega_lo / 2.6) cannot resolve a peak of relative width 2 lambda = 0.2.
+    min_snr        identifiability: refuse as *not identifiable* unless the wave motion's standard
+                   deviation (the detrended variance in the fit band minus the white sensor noise
+                   there) is at least this multiple of the sensor noise's (-), 1.0. Below it the
+                   motion is buried in the noise: with fixes at fs Hz the peak then stands only
+                   about fs / (lambda omega0) x snr^2 above the floor (~10 at snr 1 for CS3 and
+                   for the supply vessel), the ``min_peak_ratio`` limit.
     max_gap_frac   refuse if missing samples exceed this fraction of the window (-), 0.05.
     """
 
@@ -248,13 +275,15 @@ class IdConfig:
     min_peak_ratio: float = 10.0
     min_r2: float = 0.5
     max_rel_ci: float = 0.1
-    max_rel_ci_lam: float = 1.0
+    max_rel_ci_lam: float = 2.0
     weighting: str = "linear"
     fit_floor: bool = True
     window_correction: bool = True
     alias_terms: int = 3
     min_window: float = 20.0
-    min_periods: float = 40.0
+    min_periods: float = 25.0
+    min_segment_periods: float = 6.0
+    min_snr: float = 1.0
     max_gap_frac: float = 0.05
 
     def validate(self) -> "IdConfig":
@@ -272,6 +301,8 @@ class IdConfig:
             ("alias_terms", 0 <= int(self.alias_terms) <= 20, "[0, 20]"),
             ("min_window", self.min_window > 0.0, "(0, inf) s"),
             ("min_periods", self.min_periods > 0.0, "(0, inf)"),
+            ("min_segment_periods", self.min_segment_periods > 0.0, "(0, inf)"),
+            ("min_snr", self.min_snr >= 0.0, "[0, inf)"),
             ("max_gap_frac", 0.0 <= self.max_gap_frac < 1.0, "[0, 1)"),
         ]
         if self.segment is not None:
@@ -287,17 +318,26 @@ class IdConfig:
     def band(self) -> tuple[float, float]:
         return sea_state_band(self.sea_state, self.scale)
 
+    @property
+    def min_record(self) -> float:
+        """Shortest window (s) an identification accepts: min_window, and min_periods periods
+        of the lower band edge."""
+        return max(self.min_window, self.min_periods * 2.0 * math.pi / self.band[0])
+
 
 @dataclass
 class DofFit:
     """Result for one DOF. Units: omega0 rad/s, lam -, sigma m (n, e) or rad (psi),
-    floor m^2 s/rad (or rad^2 s/rad), noise_var m^2 (rad^2). ci95 holds the 95 %
-    half-widths of omega0, lam, sigma. ok=False: refused, see reason; the
-    parameters are then the (non-credible) fit, if one was made, else NaN."""
+    floor m^2 s/rad (or rad^2 s/rad), noise_var m^2 (rad^2), wave_std m (rad), snr -.
+    ci95 holds the 95 % half-widths of omega0, lam, sigma. ok=False: refused, see
+    reason; identifiable=False among them: the wave motion is not above the sensor
+    noise. The parameters of a refused fit are the (non-credible) fit, if one was
+    made, else NaN."""
 
     dof: str
     ok: bool
     reason: str
+    identifiable: bool = True  # False: the wave motion is not above the sensor noise (see IdConfig.min_snr)
     omega0: float = math.nan
     lam: float = math.nan
     sigma: float = math.nan
@@ -308,6 +348,8 @@ class DofFit:
     nrmse: float = math.nan
     peak_ratio: float = math.nan
     peak_omega: float = math.nan
+    wave_std: float = math.nan  # m or rad: std of the wave motion (detrended variance in the fit band - noise)
+    snr: float = math.nan  # wave_std / sensor-noise std (-)
     fs: float = math.nan
     duration: float = math.nan
     band: tuple[float, float] = (math.nan, math.nan)
@@ -406,7 +448,7 @@ def identify_dof(x, fs: float, cfg: IdConfig | None = None, dof: str = "n",
         return _refuse(fit, "the window contains non-finite samples")
     T = len(x) / fs
     fit.duration = T
-    need = max(cfg.min_window, cfg.min_periods * 2.0 * math.pi / lo)
+    need = cfg.min_record
     if T < need:
         return _refuse(fit, f"window of {T:.1f} s is too short: need >= {need:.1f} s "
                             f"({cfg.min_periods:g} periods of the lower band edge {lo:.3g} rad/s)")
@@ -416,7 +458,7 @@ def identify_dof(x, fs: float, cfg: IdConfig | None = None, dof: str = "n",
                             f"{cfg.sea_state} band up to {hi:.3g} rad/s")
     omega_c = cfg.hp_ratio * lo
     y = detrend_lf(x, fs, omega_c, int(cfg.hp_order))
-    seg = cfg.segment if cfg.segment is not None else T / 9.5
+    seg = cfg.segment if cfg.segment is not None else max(T / 9.5, cfg.min_segment_periods * 2.0 * math.pi / lo)
     nper = int(min(len(y), max(16, round(seg * fs))))
     omega, G = welch_psd_rad(y, fs, nper)
     gain = _hp_power_gain(omega, omega_c, int(cfg.hp_order))
@@ -435,13 +477,31 @@ def identify_dof(x, fs: float, cfg: IdConfig | None = None, dof: str = "n",
     peak = float(Gf[k_pk])
     far = (wf < wf[k_pk] / 1.5) | (wf > 1.5 * wf[k_pk])
     floor_est = float(np.median(Gf[far])) if far.sum() >= 8 else float(np.quantile(Gf, 0.25))
+    if noise_var is not None and not (math.isfinite(noise_var) and noise_var >= 0):
+        return _refuse(fit, f"noise_var = {noise_var!r} must be finite and >= 0")
+    # identifiability: the wave motion's variance is the detrended variance in the fit band less
+    # the white sensor noise's share of it (floor N0 = r / (pi fs) per rad/s, r the noise variance:
+    # known, or from the floor estimate); compared with the noise's own standard deviation
+    r_noise = float(noise_var) if noise_var is not None else floor_est * w_nyq
+    n0 = r_noise / w_nyq
+    dw = float(omega[1] - omega[0])
+    m0 = float(np.sum(Gf - n0)) * dw
+    fit.wave_std = math.sqrt(max(m0, 0.0))
+    fit.snr = fit.wave_std / math.sqrt(r_noise) if r_noise > 0 else math.inf
     if not peak > 0.0:
-        return _refuse(fit, "no signal: the detrended motion has zero power in the fit band")
+        fit.identifiable = False
+        return _refuse(fit, "not identifiable: no signal: the detrended motion has zero power in the fit band")
     fit.peak_ratio = peak / floor_est if floor_est > 0 else math.inf
     fit.peak_omega = float(wf[k_pk])
     if not fit.peak_ratio >= cfg.min_peak_ratio:
-        return _refuse(fit, f"no clear peak: max PSD / median (noise floor) = {fit.peak_ratio:.2f} "
-                            f"< min_peak_ratio {cfg.min_peak_ratio:g} in [{w_lo:.3g}, {w_hi:.3g}] rad/s")
+        fit.identifiable = False
+        return _refuse(fit, f"not identifiable: no clear peak: max PSD / median (noise floor) = {fit.peak_ratio:.2f} "
+                            f"< min_peak_ratio {cfg.min_peak_ratio:g} in [{w_lo:.3g}, {w_hi:.3g}] rad/s "
+                            f"(wave motion std {fit.wave_std:.3g} = {fit.snr:.2f} x the sensor noise)")
+    if not fit.snr >= cfg.min_snr:
+        fit.identifiable = False
+        return _refuse(fit, f"not identifiable: wave motion std {fit.wave_std:.3g} = {fit.snr:.2f} x the sensor "
+                            f"noise std {math.sqrt(r_noise):.3g} < min_snr {cfg.min_snr:g}")
 
     # initial guess from the peak: omega0 = peak frequency, sigma^2 = peak height,
     # lambda from the half-power width (P falls to sigma^2/2 at omega0 (1 +- lambda)
@@ -484,8 +544,6 @@ def identify_dof(x, fs: float, cfg: IdConfig | None = None, dof: str = "n",
     ub = [w_hi, 1.0, math.log(sig_g) + 10.0]
     fixed_floor = None
     if noise_var is not None:
-        if not (math.isfinite(noise_var) and noise_var >= 0):
-            return _refuse(fit, f"noise_var = {noise_var!r} must be finite and >= 0")
         fixed_floor = noise_var / w_nyq
     fit_floor = cfg.fit_floor and fixed_floor is None
     if fit_floor:
@@ -526,8 +584,9 @@ def identify_dof(x, fs: float, cfg: IdConfig | None = None, dof: str = "n",
         cov = JtJi @ (J.T * var_r) @ J @ JtJi
         sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
         fit.ci95 = {"omega0": 1.96 * float(sd[0]), "lam": 1.96 * float(sd[1]),
-                    "sigma": fit.sigma * (math.exp(1.96 * float(sd[2])) - 1.0)}
-    except np.linalg.LinAlgError:
+                    # a degenerate fit (e.g. a pure sinusoid) has an unbounded interval: inf, not an error
+                    "sigma": fit.sigma * math.expm1(min(1.96 * float(sd[2]), 700.0))}
+    except (np.linalg.LinAlgError, ValueError):
         fit.ci95 = {"omega0": math.inf, "lam": math.inf, "sigma": math.inf}
 
     # credibility
@@ -537,9 +596,10 @@ def identify_dof(x, fs: float, cfg: IdConfig | None = None, dof: str = "n",
         return _refuse(fit, f"lambda at its upper bound 1 (over-damped: no oscillatory peak)")
     if not fit.r2 >= cfg.min_r2:
         return _refuse(fit, f"poor fit: R^2 = {fit.r2:.3f} < min_r2 {cfg.min_r2:g}")
-    if not fit.ci95["omega0"] <= cfg.max_rel_ci * fit.omega0:
+    rel_w = max(cfg.max_rel_ci, fit.lam)
+    if not fit.ci95["omega0"] <= rel_w * fit.omega0:
         return _refuse(fit, f"omega0 not determined: 95 % half-width {fit.ci95['omega0']:.3g} rad/s > "
-                            f"{cfg.max_rel_ci:g} x omega0 = {cfg.max_rel_ci * fit.omega0:.3g} rad/s")
+                            f"max({cfg.max_rel_ci:g}, lambda) x omega0 = {rel_w * fit.omega0:.3g} rad/s")
     if not fit.ci95["lam"] <= cfg.max_rel_ci_lam * fit.lam:
         return _refuse(fit, f"lambda not determined: 95 % half-width {fit.ci95['lam']:.3g} > "
                             f"{cfg.max_rel_ci_lam:g} x lambda = {cfg.max_rel_ci_lam * fit.lam:.3g}")
@@ -681,34 +741,94 @@ def qw_from_fit(x, fit: DofFit, hp_ratio: float = 1.0 / 6.0, order: int = 4, ski
 
 
 # ---------------------------------------------------------------------------
-# in the loop: re-identification on the paper's triggers (Section 2.2)
+# before any data: what the Table 1 sea-state class says
+# ---------------------------------------------------------------------------
+#: Paper Table 1, significant wave height Hs bands (m), FULL scale.
+TABLE1_HS_FULL: dict[str, tuple[float, float]] = {
+    "calm": (0.0, 0.1),
+    "moderate": (0.1, 1.69),
+    "high": (1.69, 6.0),
+}
+#: JONSWAP peak enhancement of the paper's seas ("JONSWAP spectrum", Sec. 5): the North Sea mean
+#: 3.3 (DNV-RP-C205 Sec. 3.5.5), as the plant's sea.gamma default.
+JONSWAP_GAMMA = 3.3
+
+
+def jonswap_peak(hs: float, omega0: float, gamma: float = JONSWAP_GAMMA) -> float:
+    """Peak value S(omega0) (m^2 s/rad) of the one-sided JONSWAP spectrum of significant wave
+    height hs (m) and peak frequency omega0 (rad/s): (5/16) Hs^2 omega0^-1 exp(-5/4) gamma
+    A_g, A_g = 1 - 0.287 ln gamma (DNV-RP-C205 Sec. 3.5.5; Fossen 2011 Sec. 8.2.1; the plant's
+    eq. (W2) at omega = omega0)."""
+    return 5.0 / 16.0 * hs * hs / omega0 * math.exp(-1.25) * gamma * (1.0 - 0.287 * math.log(gamma))
+
+
+def class_prior(sea_state: str, scale: float = FROUDE_SCALE_DEFAULT) -> tuple[float, float]:
+    """The wave model (4) of a Table 1 class before any identification, at model scale 1:scale
+    (Froude: omega x sqrt(scale), Hs / scale; scale = 1 is Table 1 as it stands):
+    (omega0 rad/s, sigma m in Fossen's convention, see the module docstring).
+
+    omega0 is the centre of the class's omega0 band, sigma = sqrt(S(omega0)) of the JONSWAP sea
+    (gamma 3.3) with the centre of the class's Hs band: Fossen's 2nd-order approximation of the
+    wave elevation (Fossen 2011 Sec. 8.2.4). For surge and sway that is the long-wave limit of
+    the response (a floating body follows the surface-particle displacement: RAO 1, the plant's
+    eq. (W3)) with the waves along that axis: an upper bound over wave directions, so that the
+    filter starts by treating the wave-band motion as waves rather than chasing it; an
+    identification lowers it within minutes. Yaw depends on the hull's yaw RAO, which the class
+    does not give: no prior for psi."""
+    if sea_state not in TABLE1_BANDS_FULL:
+        raise ParameterError(f"wave_id.sea_state = {sea_state!r}: a class prior needs one of "
+                             f"{tuple(TABLE1_BANDS_FULL)}")
+    lo, hi = sea_state_band(sea_state, scale)
+    h_lo, h_hi = TABLE1_HS_FULL[sea_state]
+    w0 = 0.5 * (lo + hi)
+    return w0, math.sqrt(jonswap_peak(0.5 * (h_lo + h_hi) / scale, w0))
+
+
+# ---------------------------------------------------------------------------
+# in the loop: identification from the start, re-identification on the paper's triggers
 # ---------------------------------------------------------------------------
 #: s, model scale: 20 minutes full scale (paper Sec. 2.2), Froude-scaled 1200 / sqrt(30).
 INTERVAL_DEFAULT = 1200.0 / math.sqrt(FROUDE_SCALE_DEFAULT)
-#: rad: a heading change larger than this re-identifies (the WF response depends on the
+#: s FULL scale: the start-up cadence (one minute); at model scale 60 / sqrt(scale).
+RETRY_FULL = 60.0
+#: rad: a heading change larger than this restarts the record (the WF response depends on the
 #: wave direction relative to the bow; 10 deg changes sin/cos of the encounter angle by
 #: at most 0.17). Assumption, configurable.
 HEADING_THRESHOLD_DEFAULT = math.radians(10.0)
+#: per-DOF status of the wave model in use (FMU outputs wave_id.status.*)
+STATUS_PRIOR, STATUS_IDENTIFIED, STATUS_NOT_IDENTIFIABLE = 0, 1, 2
+STATUS_NAMES = ("prior", "identified", "not identifiable")
 
 
 @dataclass
 class LoopConfig:
-    """In-the-loop settings. interval (s): time between identifications; window (s):
-    length of the recorded eta_m window (default = interval); heading_threshold (rad);
-    q_filter: intensity of w_w in the filter (the MR-EKF uses unit intensity, Q_w = I),
-    used to convert the fitted Fossen sigma with :func:`sigma_for_intensity`;
-    id: the :class:`IdConfig` of each identification."""
+    """In-the-loop settings (s, model scale).
+
+    interval   time between identifications once the record spans a full window: the paper's
+               "regular intervals of 20 minutes" (219 s at 1:30);
+    window     length of the recorded eta_m window (default = interval);
+    retry      start-up cadence: from the first ``IdConfig.min_record`` seconds of a record
+               until it spans a full window, an identification runs every ``retry`` s on all
+               that is recorded; 0 (default) = one minute full scale, 60 / sqrt(id.scale) s;
+    heading_threshold (rad): a heading change beyond it restarts the record (the wave model is
+               kept, and the start-up cadence resumes);
+    q_filter   intensity of w_w in the filter (the MR-EKF uses unit intensity, Q_w = I), used to
+               convert the fitted Fossen sigma with :func:`sigma_for_intensity`;
+    id         the :class:`IdConfig` of each identification."""
 
     interval: float = INTERVAL_DEFAULT
     window: float = INTERVAL_DEFAULT
     heading_threshold: float = HEADING_THRESHOLD_DEFAULT
     q_filter: float = 1.0
+    retry: float = 0.0
     id: IdConfig = field(default_factory=IdConfig)
 
     def validate(self) -> "LoopConfig":
         for name, v, lo in (("interval", self.interval, 1.0), ("window", self.window, 1.0)):
             if not (math.isfinite(v) and v >= lo):
                 raise ParameterError(f"wave_id.{name} = {v!r} s: allowed range [{lo:g}, inf) s")
+        if not (math.isfinite(self.retry) and self.retry >= 0.0):
+            raise ParameterError(f"wave_id.retry = {self.retry!r} s: allowed range [0, inf) s (0 = 1 min full scale)")
         if not (math.isfinite(self.heading_threshold) and 0.0 < self.heading_threshold <= math.pi):
             raise ParameterError(f"wave_id.heading_threshold = {self.heading_threshold!r} rad: allowed range (0, pi] rad")
         if not self.q_filter > 0:
@@ -716,26 +836,45 @@ class LoopConfig:
         self.id.validate()
         return self
 
+    @property
+    def retry_time(self) -> float:
+        """s: the start-up cadence in use (``retry``, or one minute full scale)."""
+        return self.retry if self.retry > 0.0 else RETRY_FULL / math.sqrt(self.id.scale)
+
 
 class WaveIdentifier:
-    """Records eta_m (sensor samples only) and re-identifies the wave model (4).
+    """Records eta_m (sensor samples only) and identifies the wave model (4) in the loop.
 
-    Triggers (paper Sec. 2.2):
+    Schedule (paper Sec. 2.2, with the start read as the paper's interval is meant: the time
+    for which a sea is stationary, i.e. the *re*-identification period, not the wait for the
+    first estimate):
 
-    * **interval**: every ``interval`` s (20 min full scale = 219 s at 1:30), once a full
-      ``window`` of data is recorded;
+    * **start-up**: from the moment the record holds ``IdConfig.min_record`` s (25 periods of
+      the band's lower edge: 3-4 min full scale) an identification runs every ``retry`` s
+      (1 min full scale) on everything recorded, until the record spans a full ``window``;
+    * **interval**: then at the full window, and every ``interval`` s (20 min full scale) on
+      the last ``window`` s;
     * **heading change**: when the measured heading leaves +-``heading_threshold`` of the
-      heading at which the current window started, the window is restarted (data from
-      before the turn describe another encounter angle) and an identification is due
-      as soon as the new window is full, whatever the interval.
+      heading at which the record started, the record restarts (older data describe another
+      encounter angle) and the start-up cadence resumes. The wave model in use is kept: at DP
+      speed the encounter frequency is the wave frequency, so omega0 and lambda of the sea
+      hold after a turn; only the per-DOF intensities change, and the next identifications,
+      minutes later, update them.
 
-    :meth:`step` returns the list of applied DOF fits (or None). Accepted DOFs update
-    the filter through ``ekf.set_wave_model`` (state and covariance kept: no jump in
-    the estimates); refused DOFs keep their parameters. Deep-copyable (FMU state)."""
+    Each run fits every DOF; an accepted fit updates the filter through
+    ``ekf.set_wave_model`` (state and covariance kept: no jump in the estimates), a refused
+    one keeps the model. A DOF whose wave motion is not above the sensor noise
+    (``DofFit.identifiable`` false) is reported *not identifiable*, and its sigma is lowered,
+    if need be, to what the data allow (the model's wave-motion std at most max(min_snr,
+    snr) x the sensor-noise std), never raised. :attr:`status`, :attr:`snr` per DOF.
+    :meth:`step` returns the fits of a run (or None). Deep-copyable (FMU state)."""
 
     def __init__(self, cfg: LoopConfig | None = None, noise_var: dict[str, float] | None = None):
         self.cfg = (cfg or LoopConfig()).validate()
         self.noise_var = dict(noise_var or {})
+        self._need = self.cfg.id.min_record  # s, shortest record an identification uses
+        self._retry = self.cfg.retry_time  # s
+        self._gap = min(self._retry, self.cfg.interval)  # s, no two runs closer than this
         # the window's samples, oldest first; deques, since a full window drops its oldest
         # sample at every step (from a list that moved all ~2200 others, 3.5 us per step)
         self.tp: deque[float] = deque()  # s, position sample times
@@ -743,14 +882,21 @@ class WaveIdentifier:
         self.e: deque[float] = deque()  # m
         self.th: deque[float] = deque()  # s, heading sample times
         self.psi: deque[float] = deque()  # rad, unwrapped on the fly
-        self.psi_ref: float | None = None  # rad, heading at the start of the window
-        self.last_id: float | None = None  # s, time of the last identification (or of the start)
-        self.heading_pending = False
+        self.psi_ref: float | None = None  # rad, heading at the start of the record
+        self.t_start: float | None = None  # s, start of the record (first sample or last heading change)
+        self.last_id: float | None = None  # s, time of the last identification
+        self._last_full = False  # the last identification used a full window
+        self._due_full = False
         self.runs = 0  # identifications run
         self.updates = 0  # DOF parameter sets applied
-        self.refusals = 0  # DOF fits refused
+        self.refusals = 0  # DOF fits refused (not identifiable included)
         self.heading_triggers = 0
+        self.status = [STATUS_PRIOR] * 3  # per DOF n, e, psi: where the model in use comes from
+        self.snr = [0.0] * 3  # per DOF: wave-motion std / sensor-noise std at the last identification
+        self.first_identified: list[float] = [math.nan] * 3  # s, per DOF: time of its first accepted fit
+        self.out_l: list = self.status + self.snr  # the FMU's wave_id.status.*, wave_id.snr.* outputs
         self.last: dict[str, DofFit] = {}
+        self._noted: dict[str, str] = {}  # dof -> the last refusal logged (one line per change)
         self.log: list[str] = []  # human-readable events, drained by the FMU adapter
 
     def _clear(self) -> None:
@@ -758,8 +904,8 @@ class WaveIdentifier:
 
     def observe(self, t: float, eta_m, pos_new: bool, head_new: bool) -> None:
         """Record a new sample (t in s; eta_m = [n m, e m, psi rad])."""
-        if self.last_id is None:
-            self.last_id = t
+        if self.t_start is None:
+            self.t_start = t
         if head_new:
             psi = float(eta_m[2])
             if self.psi:
@@ -769,11 +915,13 @@ class WaveIdentifier:
             if abs(psi - self.psi_ref) > self.cfg.heading_threshold:
                 self._clear()
                 self.psi_ref = psi
-                self.heading_pending = True
+                self.t_start = t
+                self._last_full = False
                 self.heading_triggers += 1
                 self.log.append(f"t={t:.2f} s: heading changed by more than "
-                                f"{math.degrees(self.cfg.heading_threshold):.1f} deg: window restarted, "
-                                f"re-identification due when it is full")
+                                f"{math.degrees(self.cfg.heading_threshold):.1f} deg: record restarted, wave model "
+                                f"kept; identification resumes every {self._retry:.4g} s once {self._need:.4g} s "
+                                f"are recorded")
             self.th.append(t)
             self.psi.append(psi)
         if pos_new:
@@ -789,16 +937,31 @@ class WaveIdentifier:
                 for c in cols:
                     c.popleft()
 
-    def due(self, t: float) -> bool:
-        if self.last_id is None:
-            return False
-        # the trigger first (a plain comparison, false at almost every step), then whether the
-        # window is full: the same verdict as `full and trigger`, without the scan per step
-        if not (self.heading_pending or t - self.last_id >= self.cfg.interval - 1e-9):
-            return False
-        # full: the recorded span reaches the window to within 1.5 sample intervals
-        return any(len(ts) > 1 and (ts[-1] - ts[0]) * (1.0 + 1.5 / (len(ts) - 1)) >= self.cfg.window
+    def _long_enough(self) -> bool:
+        """Every channel with samples holds ``min_record`` s as identify_dof counts it
+        (samples / rate = span x n / (n - 1))."""
+        chans = [ts for ts in (self.tp, self.th) if len(ts) > 1]
+        return bool(chans) and all((ts[-1] - ts[0]) * len(ts) / (len(ts) - 1) >= self._need - 1e-9 for ts in chans)
+
+    def _full(self) -> bool:
+        """The record spans the window, to within 1.5 sample intervals (either channel)."""
+        return any(len(ts) > 1 and (ts[-1] - ts[0]) * (1.0 + 1.5 / (len(ts) - 1)) >= self.cfg.window - 1e-9
                    for ts in (self.tp, self.th))
+
+    def due(self, t: float) -> bool:
+        last = self.last_id
+        # a plain comparison first (false at almost every step), then the record's span
+        if self.t_start is None or (last is not None and t - last < self._gap - 1e-9):
+            return False
+        if not self._long_enough():
+            return False
+        full = self._full()
+        self._due_full = full
+        if last is None:
+            return True
+        if full:  # the first full window at once, then the paper's interval
+            return not self._last_full or t - last >= self.cfg.interval - 1e-9
+        return t - last >= self._retry - 1e-9  # start-up: every retry s on the growing record
 
     def identify_now(self) -> dict[str, DofFit]:
         series = {}
@@ -817,31 +980,66 @@ class WaveIdentifier:
         fits = self.identify_now()
         self.runs += 1
         self.last_id = t
-        self.heading_pending = False
+        self._last_full = self._due_full
         self.last = fits
         if ekf is not None:
             self.apply(ekf, fits, t)
         return fits
 
+    def _note(self, d: str, key: str, msg: str) -> None:
+        """Log a kept model once per change of its reason's kind (the start-up cadence would
+        otherwise repeat it every retry)."""
+        if self._noted.get(d) != key:
+            self._noted[d] = key
+            self.log.append(msg)
+
     def apply(self, ekf, fits: dict[str, DofFit], t: float = math.nan) -> None:
         """Write the accepted DOFs into the filter: omega0, lambda as fitted, sigma
-        converted to the filter's noise intensity (sigma_for_intensity)."""
+        converted to the filter's noise intensity (sigma_for_intensity); lower the sigma of a
+        DOF found not identifiable to what its data allow; record status and snr per DOF."""
         w0, lm, sg = (np.array(a, float) for a in (ekf.omega0, ekf.lam, ekf.sigma))
         changed = False
+        q = self.cfg.q_filter
         for i, d in enumerate(DOFS):
             f = fits.get(d)
             if f is None:
                 continue
+            if math.isfinite(f.snr):
+                self.snr[i] = float(f.snr)
             if f.ok:
                 w0[i], lm[i] = f.omega0, f.lam
-                sg[i] = sigma_for_intensity(f.sigma, self.cfg.q_filter)
+                sg[i] = sigma_for_intensity(f.sigma, q)
                 self.updates += 1
                 changed = True
+                self.status[i] = STATUS_IDENTIFIED
+                if math.isnan(self.first_identified[i]):
+                    self.first_identified[i] = t
+                self._noted.pop(d, None)
                 self.log.append(f"t={t:.2f} s: wave model {d} identified: omega0 = {f.omega0:.4g} rad/s "
                                 f"(+-{f.ci95['omega0']:.2g}), lambda = {f.lam:.3g} (+-{f.ci95['lam']:.2g}), "
-                                f"sigma = {f.sigma:.3g} (Fossen) -> {sg[i]:.3g} (filter), R^2 = {f.r2:.3f}")
+                                f"sigma = {f.sigma:.3g} (Fossen, +-{f.ci95['sigma']:.2g}) -> {sg[i]:.3g} (filter), "
+                                f"R^2 = {f.r2:.3f}, wave motion {f.snr:.3g} x the sensor noise")
+                continue
+            self.refusals += 1
+            if not f.identifiable:
+                self.status[i] = STATUS_NOT_IDENTIFIABLE
+                r = self.noise_var.get(d)
+                r = f.noise_var if r is None else r
+                cap = math.nan
+                if math.isfinite(r) and r > 0:
+                    bound = max(self.cfg.id.min_snr, f.snr if math.isfinite(f.snr) else 0.0) * math.sqrt(r)
+                    cap = bound / math.sqrt(q * lm[i] * w0[i])  # Var(eta_WF) = q lambda omega0 sigma^2
+                if cap < sg[i]:
+                    self.log.append(f"t={t:.2f} s: wave model {d} kept: {f.reason}; sigma lowered from {sg[i]:.3g} "
+                                    f"to {cap:.3g} (filter), the most the data allow")
+                    sg[i] = cap
+                    changed = True
+                    self._noted[d] = "not identifiable"
+                else:
+                    self._note(d, "not identifiable", f"t={t:.2f} s: wave model {d} kept: {f.reason}")
             else:
-                self.refusals += 1
-                self.log.append(f"t={t:.2f} s: wave model {d} kept: identification refused: {f.reason}")
+                self._note(d, " ".join(f.reason.split()[:2]), f"t={t:.2f} s: wave model {d} kept: identification "
+                                                     f"refused: {f.reason}")
+        self.out_l = self.status + self.snr
         if changed:
             ekf.set_wave_model(w0, lm, sg)

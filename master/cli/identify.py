@@ -6,7 +6,8 @@ Reads the measured motion eta_m from a CSV with a header row (the master's
 sensor samples (rows where ``pos.count`` / ``head.count`` changed if those columns are
 present, else the rows where the held value changed), fits the 2nd-order wave-response
 spectrum per DOF, prints omega0, lambda, sigma with 95 % confidence half-widths, the fit
-quality, Q_w from the prediction errors and, for refused DOFs, the reason; writes
+quality, the wave motion against the noise, Q_w from the prediction errors and, for refused
+DOFs, the reason (NOT IDENTIFIABLE where the wave motion is not above the sensor noise); writes
 ``DIR/wave_id_psd.png`` (Welch PSD with the fit and the Table 1 band) and
 ``DIR/wave_id.json``. Exit status 0 if at least one DOF was accepted, 1 otherwise.
 """
@@ -135,7 +136,8 @@ def main(args) -> int:
             ci = f.ci95
             print(f"  {d:>3}: omega0 = {f.omega0:.4f} +- {ci['omega0']:.4f} rad/s   lambda = {f.lam:.4f} +- "
                   f"{ci['lam']:.4f}   sigma = {f.sigma:.4g} +- {ci['sigma']:.2g} {u}   (sigma_unit = "
-                  f"{W.sigma_for_intensity(f.sigma, 1.0):.4g})   R^2 = {f.r2:.3f}, peak/floor = {f.peak_ratio:.3g}")
+                  f"{W.sigma_for_intensity(f.sigma, 1.0):.4g})   R^2 = {f.r2:.3f}, peak/floor = {f.peak_ratio:.3g}, "
+                  f"wave motion std {f.wave_std:.3g} {u} = {f.snr:.3g} x the noise")
             try:
                 _, xu = series[d]
                 xu, _, _ = W.uniform_samples(series[d][0], xu if d != "psi" else np.unwrap(xu))
@@ -145,6 +147,8 @@ def main(args) -> int:
                       f"if the tail is 2nd-order shaped); innovation sd {sd:.3g} {u}")
             except Exception as e:  # a Q_w failure must not hide the fit
                 print(f"       Q_w not estimated: {e}")
+        elif not f.identifiable:  # the wave motion is not above the sensor noise
+            print(f"  {d:>3}: NOT IDENTIFIABLE: {f.reason.removeprefix('not identifiable: ')}")
         else:
             print(f"  {d:>3}: REFUSED: {f.reason}")
         out[d] = rec
