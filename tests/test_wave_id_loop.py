@@ -179,8 +179,13 @@ def test_schedule_start_up_interval_and_heading_change():
     psi = lambda t: math.radians(3) * math.sin(0.05 * t) + (math.radians(20) if t >= turn else 0.0)  # noqa: E731
     at2 = _feed(wid2, wm, 260.0, psi)
     assert wid2.heading_triggers == 1
+    # the trigger averages the heading over 5 periods of the band's lower edge: it fires once the
+    # average has moved 10 deg (with the 3 deg wander), within that time after the 20 deg step
+    t_avg = W.HEADING_AVG_PERIODS * 2 * math.pi / cfg.id.band[0]
+    restart = wid2.t_start
+    assert turn < restart <= turn + t_avg
     after = [t for t in at2 if t >= turn]
-    assert after[0] == pytest.approx(turn + need, abs=0.35)
+    assert after[0] == pytest.approx(restart + need, abs=0.35)
     assert np.diff(after[:3]) == pytest.approx([10.0, 10.0], abs=0.35)
     assert any("record restarted, wave model kept" in m for m in wid2.log)
     # the model identified before the turn (about 5.0 rad/s in n) was still in use at the turn
@@ -189,6 +194,19 @@ def test_schedule_start_up_interval_and_heading_change():
     _feed(wid3, wm3, turn + need - 1.0, psi)
     assert wid3.heading_triggers == 1 and wid3.status[0] == W.STATUS_IDENTIFIED
     assert wm3.omega0[0] == pytest.approx(5.0, rel=0.05)
+
+
+def test_wave_frequency_yaw_does_not_trip_the_heading_trigger():
+    """The yaw of a high sea (2nd-order model at 5 rad/s, std 4 deg: peaks beyond the 10 deg
+    threshold) at a constant mean heading restarts nothing: the trigger sees the heading
+    averaged over 5 periods of the band's lower edge, not the sample."""
+    cfg = W.LoopConfig(interval=100.0, window=80.0, retry=10.0, id=W.IdConfig(sea_state="moderate"))
+    wid = W.WaveIdentifier(cfg)
+    yaw = _sim_wave(5.0, 0.1, math.radians(4.0) / math.sqrt(0.5), 10.0, 300.0, 7)  # std sigma sqrt(lambda w0)
+    assert np.max(np.abs(yaw)) > math.radians(10.0)
+    for k, y in enumerate(yaw):
+        wid.observe(k / 10.0, [0.0, 0.0, 0.3 + y], k % 2 == 0, True)
+    assert wid.heading_triggers == 0 and wid.t_start == 0.0
 
 
 def test_not_identifiable_lowers_sigma_to_what_the_data_allow_never_raises():

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dtbtrs as _dtbtrs
 
 
 def detrend_linear(x) -> np.ndarray:
@@ -129,19 +130,36 @@ def _sos_zi(sos: np.ndarray) -> np.ndarray:
     return zi
 
 
+def _tbtrs(ab: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, int]:
+    """x of the lower banded triangular system A x = rhs (LAPACK dtbtrs, A in band storage ab)."""
+    x, info = _dtbtrs(ab, rhs[:, None], uplo="L")
+    return np.asarray(x).ravel(), int(info)
+
+
 def _sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
-    """Cascade of direct-form-II-transposed sections, sample by sample (as scipy's sosfilt)."""
-    secs = [tuple(float(v) for v in row) for row in sos]
-    z = [[float(zi[s, 0]), float(zi[s, 1])] for s in range(len(secs))]
-    out = []
-    for xc in x.tolist():
-        for (b0, b1, b2, _a0, a1, a2), zs in zip(secs, z):
-            xn = b0 * xc + zs[0]
-            zs[0] = b1 * xc - a1 * xn + zs[1]
-            zs[1] = b2 * xc - a2 * xn
-            xc = xn
-        out.append(xc)
-    return np.array(out)
+    """Cascade of second-order sections with initial states zi (direct form II transposed, as
+    scipy's sosfilt), each section as the banded triangular system of its difference equation:
+    y[n] + a1 y[n-1] + a2 y[n-2] = b0 x[n] + b1 x[n-1] + b2 x[n-2] + (zi0 at n = 0, zi1 at n = 1),
+    solved by forward substitution in LAPACK (dtbtrs: the recursion itself, without pivoting,
+    in compiled code; the per-sample Python loop cost 0.1 s per 6000 samples)."""
+    y = np.asarray(x, dtype=float)
+    n = y.shape[0]
+    ab = np.empty((3, n))
+    for s in range(sos.shape[0]):
+        b0, b1, b2, _a0, a1, a2 = (float(v) for v in sos[s])
+        rhs = b0 * y
+        rhs[1:] += b1 * y[:-1]
+        rhs[2:] += b2 * y[:-2]
+        rhs[0] += zi[s, 0]
+        if n > 1:
+            rhs[1] += zi[s, 1]
+        ab[0] = 1.0  # the diagonal, then the two sub-diagonals (LAPACK lower band storage)
+        ab[1] = a1
+        ab[2] = a2
+        y, info = _tbtrs(ab, rhs)
+        if info != 0:  # a unit diagonal cannot be singular; never silently wrong
+            raise ValueError(f"sosfilt: banded solve failed (LAPACK info {info})")
+    return y
 
 
 def sosfiltfilt(sos: np.ndarray, x) -> np.ndarray:

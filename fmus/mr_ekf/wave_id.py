@@ -795,6 +795,11 @@ RETRY_FULL = 60.0
 #: wave direction relative to the bow; 10 deg changes sin/cos of the encounter angle by
 #: at most 0.17). Assumption, configurable.
 HEADING_THRESHOLD_DEFAULT = math.radians(10.0)
+#: periods of the band's lower edge over which the heading trigger averages the measured heading:
+#: the mean of wave-frequency motion over n periods is ~1/(pi n) of its amplitude, so the
+#: yaw of a high sea (peaks of several degrees) does not trip a 10 deg trigger, while a turn
+#: still does, at most half the averaging time (2.5 periods) late
+HEADING_AVG_PERIODS = 5.0
 #: per-DOF status of the wave model in use (FMU outputs wave_id.status.*)
 STATUS_PRIOR, STATUS_IDENTIFIED, STATUS_NOT_IDENTIFIABLE = 0, 1, 2
 STATUS_NAMES = ("prior", "identified", "not identifiable")
@@ -854,8 +859,9 @@ class WaveIdentifier:
       (1 min full scale) on everything recorded, until the record spans a full ``window``;
     * **interval**: then at the full window, and every ``interval`` s (20 min full scale) on
       the last ``window`` s;
-    * **heading change**: when the measured heading leaves +-``heading_threshold`` of the
-      heading at which the record started, the record restarts (older data describe another
+    * **heading change**: when the measured heading, averaged over ``HEADING_AVG_PERIODS``
+      periods of the band's lower edge (so that the wave-frequency yaw does not count), leaves
+      +-``heading_threshold`` of its value when the record started, the record restarts (older data describe another
       encounter angle) and the start-up cadence resumes. The wave model in use is kept: at DP
       speed the encounter frequency is the wave frequency, so omega0 and lambda of the sea
       hold after a turn; only the per-DOF intensities change, and the next identifications,
@@ -882,7 +888,12 @@ class WaveIdentifier:
         self.e: deque[float] = deque()  # m
         self.th: deque[float] = deque()  # s, heading sample times
         self.psi: deque[float] = deque()  # rad, unwrapped on the fly
-        self.psi_ref: float | None = None  # rad, heading at the start of the record
+        self.psi_ref: float | None = None  # rad, averaged heading at the start of the record
+        self._havg = HEADING_AVG_PERIODS * 2.0 * math.pi / self.cfg.id.band[0]  # s, heading averaging time
+        self._hq: deque[tuple[float, float]] = deque()  # (t s, psi rad) of the last _havg seconds
+        self._hsum = 0.0  # rad, sum of the psi in _hq
+        self._h_t0: float | None = None  # s, first heading sample
+        self._psi_last: float | None = None  # rad, last heading, unwrapped
         self.t_start: float | None = None  # s, start of the record (first sample or last heading change)
         self.last_id: float | None = None  # s, time of the last identification
         self._last_full = False  # the last identification used a full window
@@ -908,20 +919,10 @@ class WaveIdentifier:
             self.t_start = t
         if head_new:
             psi = float(eta_m[2])
-            if self.psi:
-                psi = self.psi[-1] + wrap_angle(psi - self.psi[-1])
-            if self.psi_ref is None:
-                self.psi_ref = psi
-            if abs(psi - self.psi_ref) > self.cfg.heading_threshold:
-                self._clear()
-                self.psi_ref = psi
-                self.t_start = t
-                self._last_full = False
-                self.heading_triggers += 1
-                self.log.append(f"t={t:.2f} s: heading changed by more than "
-                                f"{math.degrees(self.cfg.heading_threshold):.1f} deg: record restarted, wave model "
-                                f"kept; identification resumes every {self._retry:.4g} s once {self._need:.4g} s "
-                                f"are recorded")
+            if self._psi_last is not None:
+                psi = self._psi_last + wrap_angle(psi - self._psi_last)
+            self._psi_last = psi
+            self._heading_check(t, psi)
             self.th.append(t)
             self.psi.append(psi)
         if pos_new:
@@ -936,6 +937,33 @@ class WaveIdentifier:
                 ts.popleft()
                 for c in cols:
                     c.popleft()
+
+    def _heading_check(self, t: float, psi: float) -> None:
+        """The heading trigger on the heading averaged over the last _havg seconds (psi unwrapped)."""
+        hq = self._hq
+        hq.append((t, psi))
+        self._hsum += psi
+        while hq[0][0] < t - self._havg - 1e-9:
+            self._hsum -= hq.popleft()[1]
+        if self._h_t0 is None:
+            self._h_t0 = t
+        if t - self._h_t0 >= self._havg - 1e-9:  # a full averaging time recorded
+            avg = self._hsum / len(hq)
+            if self.psi_ref is None:
+                self.psi_ref = avg
+            elif abs(avg - self.psi_ref) > self.cfg.heading_threshold:
+                self._clear()
+                # re-armed: the next reference is the average over a full averaging time after
+                # this restart (a step turn is still under way in the current average)
+                self.psi_ref = None
+                self._h_t0 = t
+                self.t_start = t
+                self._last_full = False
+                self.heading_triggers += 1
+                self.log.append(f"t={t:.2f} s: heading changed by more than "
+                                f"{math.degrees(self.cfg.heading_threshold):.1f} deg: record restarted, wave model "
+                                f"kept; identification resumes every {self._retry:.4g} s once {self._need:.4g} s "
+                                f"are recorded")
 
     def _long_enough(self) -> bool:
         """Every channel with samples holds ``min_record`` s as identify_dof counts it
