@@ -74,6 +74,9 @@ def run_matrix(vessels, directions, repeats=1):
     passed = [x for x in above if x[2] == "pass"]
     print(f"above {S.SNR_RULE:g}x the noise: {len(above)} DOF runs, {len(passed)} identified within omega0 10 % "
           f"and sigma 25 % at 10 min full scale; failed: {len(above) - len(passed)}")
+    for label, sel in (("peaked like (W1)", False), ("broadband", True)):
+        sub = [x for x in above if x[0].truth[x[1]].broadband is sel]
+        print(f"  response spectra {label}: {sum(x[2] == 'pass' for x in sub)} of {len(sub)} pass")
     for r, k, v in above:
         if v != "pass":
             print(f"  FAIL {r.vessel} {r.sea} {r.direction:.0f} deg {S.DOFS[k]}: {v}, omega0 {100 * r.err(k)[0]:+.1f} %, "
@@ -145,14 +148,15 @@ def run_cost():
     series = {"n": (t5, y5), "e": (t5, y5[::-1].copy()), "psi": (t10, y10)}
     W.identify(series)
     reps = 10
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(reps):
         W.identify(series)
-    dt = (time.perf_counter() - t0) / reps
+    dt, dc = (time.perf_counter() - t0) / reps, (time.process_time() - c0) / reps
     n_start = 20 - int(W.IdConfig().min_record / (W.RETRY_FULL / SQ30))  # start-up runs in the first window
-    print(f"one identification (3 DOFs, 219 s window): {1e3 * dt:.1f} ms (wall clock); the first 20 min "
-          f"full scale run about {n_start + 1} of them (start-up every minute, then the full window), then one "
-          f"per interval: {1e6 * dt / 2191:.1f} us per filter step (Ts = 0.1 s) amortised over an interval")
+    print(f"one identification (3 DOFs, 219 s window): {1e3 * dt:.1f} ms wall clock, {1e3 * dc:.1f} ms CPU; the "
+          f"first 20 min full scale run about {n_start + 1} of them on growing records (start-up every minute, "
+          f"then the full window), then one per interval: {1e6 * dc / 2191:.1f} us CPU per filter step (Ts = 0.1 s) "
+          f"amortised over an interval")
 
 
 def main():
