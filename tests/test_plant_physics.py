@@ -13,7 +13,8 @@ from fmus.common.vessel import CS3_D, CS3_M
 from fmus.vessel_plant.model import VesselPlant
 from fmus.vessel_plant.params import default_params
 
-from tests.test_plant_helpers import QUIET, run
+from tests.helpers import QUIET
+from tests.helpers import run_plant as run
 
 # paper Sec. 5 thruster arms, used literally in the printed (6)
 LX1 = LX2 = 0.789
@@ -22,7 +23,7 @@ LX3 = 0.636
 
 
 def paper_T(a1, a2, a3):
-    """Thruster configuration matrix as printed in paper (6) (READING-NOTES geometry)."""
+    """Thruster configuration matrix as printed in paper (6) (geometry of docs/PAPER.md#eq-6)."""
     c, s = np.cos([a1, a2, a3]), np.sin([a1, a2, a3])
     return np.array([
         [c[0], c[1], c[2]],

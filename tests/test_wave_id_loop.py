@@ -32,9 +32,7 @@ from benchmarks.wave_id_study import H, POS_STD, make_plant, plant_reference, ru
 from fmus.mr_ekf import wave_id as W
 from fmus.mr_ekf.ekf import EkfParams, MrEkf
 from fmus.vessel_plant import model as plant_mod
-from tests.fmi_util import Fmu, assert_config_refused
-
-TEN_MIN = 600.0 / math.sqrt(30.0)  # s, 10 min full scale at 1:30
+from tests.helpers import Fmu, assert_config_refused
 
 
 @pytest.fixture(scope="module")
