@@ -525,8 +525,8 @@ def fossen_reference(Hs, w0, gain=1.0):
 
 def fossen_grid(w, S):
     """Fossen 2011 Sec. 8.2.4 on a sampled spectrum S(w) (one-sided, per rad/s): omega0 = the
-    grid's argmax, sigma = sqrt(max S), lambda minimising the squared error, by grid search in
-    two passes (steps of 0.01 on [0.02, 1], then of 1e-4 around the best). Returns
+    grid's argmax, sigma = sqrt(max S), lambda minimising the squared error, by a coarse grid
+    search (steps of 0.01 on [0.02, 1]) refined by a fine one (steps of 1e-4 around the best). Returns
     (omega0 rad/s, lambda, sigma)."""
     w, S = np.asarray(w, float), np.asarray(S, float)
     i = int(np.argmax(S))
