@@ -246,8 +246,8 @@ class IdConfig:
                    1 sd for a 20 min window.)
     alias_terms    number of spectral images each side in the sampled model (-), 3.
     min_window     shortest usable window (s) and (see min_periods) ...
-    min_periods    ... at least this many periods of the lower band edge (-), 25: 4.3 min full
-                   scale in the high band, 2.9 min in the moderate one, so that a first estimate
+    min_periods    ... at least this many periods of the lower band edge (-), 25: 4.9 min full
+                   scale in the high band, 3.5 in the moderate, 2.4 in the calm one, so that a first estimate
                    comes within minutes (measured on the plant's motion by
                    ``python -m benchmarks.bench_wave_id``: omega0 within 10 % from the first
                    accepted fit on; sigma scatters more on short windows and is refined as the
@@ -855,7 +855,7 @@ class WaveIdentifier:
     first estimate):
 
     * **start-up**: from the moment the record holds ``IdConfig.min_record`` s (25 periods of
-      the band's lower edge: 3-4 min full scale) an identification runs every ``retry`` s
+      the band's lower edge: 2.4-4.9 min full scale) an identification runs every ``retry`` s
       (1 min full scale) on everything recorded, until the record spans a full ``window``;
     * **interval**: then at the full window, and every ``interval`` s (20 min full scale) on
       the last ``window`` s;
