@@ -34,6 +34,8 @@ from fmus.mr_ekf.ekf import EkfParams, MrEkf
 from fmus.vessel_plant import model as plant_mod
 from tests.helpers import Fmu, assert_config_refused
 
+TEN_MIN = 600.0 / math.sqrt(30.0)  # s, 10 min full scale at 1:30
+
 
 @pytest.fixture(scope="module")
 def case2_run():
