@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from master import cli
-from master.studies.wave_id_study import SQ30, fossen_reference, gen_jonswap
+from tests.helpers import SQ30, fossen_reference, gen_jonswap
 
 
 def _write_csv(path, t, n, e, psi, pos_count, head_count):
@@ -64,7 +64,7 @@ def test_identify_command_refuses_white_noise(tmp_path, capsys):
     rc = cli.main(["identify", str(path), "--out", str(tmp_path)])
     text = capsys.readouterr().out
     assert rc == 1
-    assert text.count("REFUSED: no clear peak") == 3
+    assert text.count("NOT IDENTIFIABLE: no clear peak") == 3
 
 
 def test_identify_command_bad_columns(tmp_path, capsys):
