@@ -32,6 +32,34 @@ def test_environment_table_is_monotone_and_interpolates():
         dnv.environment(40.0)
 
 
+def test_ten_minute_wind_is_the_npd_mean_of_the_one_hour_wind():
+    """(E1): the NPD relation taken forward from the 1-hour mean gives back the table's 10-minute
+    mean; the 1-hour mean is the lower one, by 4-9 % over the table."""
+    for u10 in (0.5, 5.4, 13.8, 20.7, 32.6):
+        u0 = dnv.mean_wind_1h(u10)
+        iu = 0.06 * (1.0 + 0.043 * u0)
+        assert u0 * (1.0 - 0.41 * iu * math.log(600.0 / 3600.0)) == pytest.approx(u10, rel=1e-12)
+        assert 0.90 * u10 < u0 < 0.96 * u10
+    assert dnv.mean_wind_1h(0.0) == 0.0
+
+
+@pytest.mark.parametrize("direction", [0.0, 40.0, 90.0, 135.0])
+def test_spreading_factors_are_the_mean_drift_of_a_cos2_spread_sea(direction):
+    """(E2) against the plant itself: the mean drift (W5) of long-crested seas from direction
+    + d, weighted by cos^2 d over |d| <= 90 deg (trapezoid, 1 deg apart), equals the drift of the
+    one sea with the (E2) coefficients."""
+    p = default_params()
+    p["drift.frequency_dependent"] = False
+    ds = np.linspace(-90.0, 90.0, 181)
+    w = np.cos(np.radians(ds)) ** 2
+    loads = np.array([VesselPlant(dnv._plant_params(p, 20.7, direction + d, spreading=False))._tau_env(
+        0.0, 1.0, (0.0, 0.0, 0.0)) for d in ds])
+    spread = (loads * w[:, None]).sum(axis=0) / w.sum()
+    one = VesselPlant(dnv._plant_params(p, 20.7, direction))._tau_env(0.0, 1.0, (0.0, 0.0, 0.0))
+    scale = max(abs(x) for x in loads.ravel())
+    assert np.allclose(one, spread, atol=2e-3 * scale)
+
+
 @pytest.mark.parametrize("direction", [30.0, 90.0, 210.0])
 def test_static_mean_load_equals_the_plants_own_forces(direction):
     """(S1) against the plant's dynamics: a vessel at rest, no thrust, steady wind, mean

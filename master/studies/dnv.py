@@ -1,34 +1,72 @@
-"""The DNV-ST-0111 DP capability environment and a Level-1-style static check.
+"""The DNV-ST-0111 DP capability environment, and the static balance of the plant's own loads.
 
-Environment (DNV-ST-0111, Edition December 2021, "Assessment of station keeping
-capability of dynamic positioning vessels", Sec. 3, the Beaufort-based environment
-of the DP capability numbers; table as transcribed in public implementations of the
-standard's Level 1 method). Wind speed is the mean at 10 m; the waves follow a
-JONSWAP spectrum (the standard's Level 1 wave drift; peak enhancement 3.3, DNV-RP-C205
-sec. 3.5.5) with the table's Hs and peak period Tp; the current is the standard's
-fixed 0.75 m/s for numbers >= 3 (0.25 and 0.5 m/s for 1 and 2). Wind, waves and
-current are collinear. All FULL scale.
+Environment: DNV-ST-0111 (Edition December 2021, "Assessment of station keeping capability of
+dynamic positioning vessels") Table 2-1, the environment of each DP capability number on the
+Beaufort scale. The standard's own text could not be read for this project; every number below
+agrees in all 48 cells between two independent public transcriptions of it, which are named
+where a number comes from:
 
-Between two numbers the environment is interpolated linearly in wind speed (Hs, Tp
-and current), so a bisection on the wind speed moves along the same scale.
+* [A] the Python Level-1 implementation ``dp_capability/standard.py`` of the public repository
+  WilliamBoland1/Prosjektoppgave_Collab (its notes say its formulas were checked against the PDF);
+* [B] the C Level-1 implementation ``src/dpcap.c`` of the public repository valdesvj/dpcap47.pg5.
 
-Static check ("Level-1 style", DNV-ST-0111 Sec. 3: static balance of the mean
-environmental loads against the thrust): the mean load tau_env at heading psi = 0 is
+Table 2-1 ([A], [B]), FULL scale:
 
-    tau_env = tau_wind (wind.py (V3), mean speed) + tau_drift (waves.py (W5), mean)
+* the wind speed is the **upper limit of each Beaufort band** ([A]: "upper limit of the mean
+  wind speed 10 m above sea level"; [B]: "upper limit, 10 min mean at 10 m"), the 10-minute mean
+  at 10 m ([B]);
+* Hs (m) and the peak period Tp (s) of a Pierson-Moskowitz sea ([3.3.3], [A] and [B]:
+  Tp = 1.4049 Tz), the waves spread cos^2 about their mean direction ([3.3.3], [A], [B]);
+* the current: 0.25, 0.50, then 0.75 m/s ([A], [B]), uniform over depth ([3.3.2], [A]);
+* wind, waves and current coincident: all come from the same direction ([3.3.1], [A], [B]).
+
+Between two numbers the environment is interpolated linearly in wind speed (Hs, Tp and current,
+as [B] does for its limiting wind), so a search on the wind speed stays on the same scale.
+
+What the plant needs beyond the table (time domain):
+
+* **the wind's averaging period.** The plant's NPD gusts (wind.py (V1)) are defined about the
+  1-hour mean U0, the table gives the 10-minute mean. The NPD (Froya) wind model relates them
+  (ISO 19901-1:2015 and DNV-RP-C205 (2019) sec. 2.3.2, the NPD wind profile at z = 10 m):
+
+      U(T) = U0 [1 - 0.41 I_u ln(T / T0)],   I_u = 0.06 (1 + 0.043 U0),   T0 = 3600 s     (E1)
+
+  so U(600 s) = U0 (1 + 0.0441 (1 + 0.043 U0)): 20.7 m/s over 10 minutes is U0 = 19.2 m/s
+  (:func:`mean_wind_1h`, the root of the quadratic);
+* **the wave spectrum.** Pierson-Moskowitz is the plant's JONSWAP (waves.py (W2)) at peak
+  enhancement gamma = 1 (its normalisation A_g = 1 - 0.287 ln gamma is then 1);
+* **the spreading.** The plant's waves are long-crested (one direction). A cos^2 spreading
+  D(d) = (2 / pi) cos^2 d, |d| <= pi / 2, about the mean direction changes the MEAN drift of the
+  plant's (W5), whose force goes with cos and sin of the wave direction and whose moment with
+  sin 2x the direction, by
+
+      E[cos d] = 8 / (3 pi) = 0.849 (forces),   E[cos 2d] = 1 / 2 (moment)               (E2)
+
+  (the sin d and sin 2d terms average to zero), which the analysis applies to the drift
+  coefficients drift.cx, drift.cy and drift.cn. The first-order wave motion and the slow drift's
+  time variation stay those of a long-crested sea (a directional wave model would be the
+  plant's): the mean load is the standard's, the wave-frequency motion and the slow drift
+  somewhat larger than in a spread sea.
+
+Static balance of the plant's loads (the physical bound of the time domain, no factors): the
+mean load tau_env at heading psi = 0,
+
+    tau_env = tau_wind (wind.py (V3), the table's wind) + tau_drift (waves.py (W5), mean, with (E2))
               + tau_current (model.py (P1) at nu = 0: -D nu_r - D_nl(nu_r) nu_r - C_A(nu_r) nu_r,
                 nu_r = -nu_c)                                                         (S1)
 
-from the plant's own force models, and the vessel holds if the working thrusters can
-produce -tau_env: the attainable-set margin s of master.studies.metrics.attainable_margin
-(R6) is >= 1. The static limit is the largest wind speed with s >= 1.
+from the plant's own force models, held if the working thrusters can produce -tau_env (the
+attainable-set margin s of master.studies.metrics.attainable_margin (R6) is >= 1). The
+standard's own Level 1 (its load formulas, the 1.25 allowance, the thrust losses) is
+:mod:`master.studies.capability.level1`.
 """
 from __future__ import annotations
 
 import math
 from typing import Sequence
 
-#: DNV-ST-0111 DP capability numbers: (number, wind m/s, Hs m, Tp s, current m/s), FULL scale
+#: DNV-ST-0111 Table 2-1 ([A], [B]): (number, wind m/s (10-min mean at 10 m, upper limit of the
+#: Beaufort band), Hs m, Tp s, current m/s), FULL scale
 DNV_TABLE: list[tuple[int, float, float, float, float]] = [
     (0, 0.0, 0.0, 0.0, 0.0),
     (1, 1.5, 0.1, 3.5, 0.25),
@@ -43,7 +81,14 @@ DNV_TABLE: list[tuple[int, float, float, float, float]] = [
     (10, 28.4, 9.5, 11.5, 0.75),
     (11, 32.6, 12.1, 12.0, 0.75),
 ]
-JONSWAP_GAMMA = 3.3  # -, peak enhancement of the standard's JONSWAP seas
+#: -, peak enhancement of the plant's JONSWAP (W2) for the standard's Pierson-Moskowitz sea ([3.3.3])
+JONSWAP_GAMMA = 1.0
+TP_OVER_TZ = 1.4049  # -, Pierson-Moskowitz Tp / Tz ([3.3.3], [A], [B])
+TABLE_AVERAGING_S = 600.0  # s, the table's wind is the 10-minute mean ([B])
+NPD_T0_S = 3600.0  # s, the NPD gust spectrum's mean wind is the 1-hour mean (wind.py (V1))
+#: (E2): the mean drift of a cos^2 spread sea over that of a long-crested one: forces, moment
+SPREAD_FORCE = 8.0 / (3.0 * math.pi)
+SPREAD_MOMENT = 0.5
 MAX_NUMBER = DNV_TABLE[-1][0]
 
 
@@ -64,8 +109,8 @@ def number_of(wind: float) -> int:
 
 
 def environment(wind: float) -> dict[str, float]:
-    """Hs (m), Tp (s), current (m/s) at wind speed ``wind`` (m/s), full scale: the table,
-    linearly interpolated in wind speed between numbers."""
+    """Hs (m), Tp (s), current (m/s) at wind speed ``wind`` (m/s, the table's 10-minute mean),
+    full scale: Table 2-1, linearly interpolated in wind speed between numbers."""
     if not (0.0 <= wind <= DNV_TABLE[-1][1] + 1e-9):
         raise ValueError(f"wind speed {wind!r} m/s outside the DNV-ST-0111 table 0..{DNV_TABLE[-1][1]} m/s")
     for lo, hi in zip(DNV_TABLE, DNV_TABLE[1:]):
@@ -78,24 +123,46 @@ def environment(wind: float) -> dict[str, float]:
     raise AssertionError("unreachable")
 
 
-# ----------------------------------------------------------------------------- static check
-def _plant_params(plant_params: dict, wind: float, direction_from_deg: float) -> dict:
-    """Plant parameter dict for the environment at ``wind`` (full scale) coming FROM
-    ``direction_from_deg`` relative to the bow (vessel at psi = 0)."""
+def mean_wind_1h(u_10min: float) -> float:
+    """The 1-hour mean wind speed U0 (m/s) whose 10-minute mean is ``u_10min`` (m/s), at 10 m,
+    eq. (E1): the root of 0.41 * 0.06 * 0.043 L U0^2 + (1 + 0.41 * 0.06 L) U0 - u_10min = 0,
+    L = ln(T0 / T)."""
+    if u_10min < 0.0 or not math.isfinite(u_10min):
+        raise ValueError(f"wind speed {u_10min!r} m/s must be finite and >= 0")
+    ln = math.log(NPD_T0_S / TABLE_AVERAGING_S)
+    a, b = 0.41 * 0.06 * 0.043 * ln, 1.0 + 0.41 * 0.06 * ln
+    return (-b + math.sqrt(b * b + 4.0 * a * u_10min)) / (2.0 * a)
+
+
+# ----------------------------------------------------------------------------- static balance (S1)
+def sea_parameters(plant_params: dict, wind: float, direction_from_deg: float, spreading: bool = True) -> dict:
+    """The plant parameters of the table's sea at ``wind`` (m/s) from ``direction_from_deg``
+    (deg, relative to the bow, vessel at psi = 0): Hs, Tp, the Pierson-Moskowitz gamma, the
+    direction, and with ``spreading`` the drift coefficients of (E2)."""
     env = environment(wind)
-    towards = math.radians((direction_from_deg + 180.0) % 360.0)
-    p = dict(plant_params)
-    p.update({"sea.Hs": env["Hs"], "sea.Tp": env["Tp"] if env["Hs"] > 0 else 0.0, "sea.gamma": JONSWAP_GAMMA,
-              "sea.dir": towards, "wind.speed": env["wind"], "wind.dir": towards, "wind.gust": False,
-              "bias.enable": False})
+    p = {"sea.Hs": env["Hs"], "sea.Tp": env["Tp"] if env["Hs"] > 0 else 0.0, "sea.gamma": JONSWAP_GAMMA,
+         "sea.dir": math.radians((direction_from_deg + 180.0) % 360.0)}
+    if spreading:
+        p.update({"drift.cx": plant_params["drift.cx"] * SPREAD_FORCE, "drift.cy": plant_params["drift.cy"] * SPREAD_FORCE,
+                  "drift.cn": plant_params["drift.cn"] * SPREAD_MOMENT})
     return p
 
 
-def mean_load(plant_params: dict, wind: float, direction_from_deg: float) -> tuple[float, float, float]:
+def _plant_params(plant_params: dict, wind: float, direction_from_deg: float, spreading: bool = True) -> dict:
+    """Plant parameter dict for the steady environment at ``wind`` (m/s, the table's wind as a
+    steady wind) coming FROM ``direction_from_deg`` relative to the bow (vessel at psi = 0)."""
+    p = dict(plant_params)
+    p.update(sea_parameters(plant_params, wind, direction_from_deg, spreading))
+    p.update({"wind.speed": float(wind), "wind.dir": p["sea.dir"], "wind.gust": False, "bias.enable": False})
+    return p
+
+
+def mean_load(plant_params: dict, wind: float, direction_from_deg: float,
+              spreading: bool = True) -> tuple[float, float, float]:
     """Mean environmental load tau_env (N, N, N.m, model scale, {b}, psi = 0), eq. (S1)."""
     from fmus.vessel_plant.model import VesselPlant
 
-    p = _plant_params(plant_params, wind, direction_from_deg)
+    p = _plant_params(plant_params, wind, direction_from_deg, spreading)
     plant = VesselPlant(p)
     X, Y, N = plant._tau_env(0.0, 1.0, (0.0, 0.0, 0.0))  # mean drift (W5), F0fac = 1
     if plant.wind.active:
@@ -125,33 +192,35 @@ def thrusters_of(plant_params: dict) -> list[tuple]:
     return [(t.x, t.y, t.f_max, bool(t.azimuth), t.alpha0) for t in vp.thrusters]
 
 
-def static_margin(plant_params: dict, wind: float, direction_from_deg: float, failed: Sequence[int] = ()) -> float:
+def static_margin(plant_params: dict, wind: float, direction_from_deg: float, failed: Sequence[int] = (),
+                  spreading: bool = True) -> float:
     """Attainable margin s (R6) of the working thrusters against -tau_env (S1)."""
     from master.studies.metrics import attainable_margin
 
-    tau = mean_load(plant_params, wind, direction_from_deg)
+    tau = mean_load(plant_params, wind, direction_from_deg, spreading)
     if not any(tau):
         return math.inf
     return attainable_margin(thrusters_of(plant_params), [-x for x in tau], failed)
 
 
 def static_limit(plant_params: dict, direction_from_deg: float, failed: Sequence[int] = (),
-                 tol: float = 0.05) -> float:
+                 tol: float = 0.05, spreading: bool = True) -> float:
     """Largest wind speed (m/s, full scale, on the table's scale) at which the static
-    balance holds (s >= 1), by bisection to ``tol`` m/s; the table's top speed if it
+    balance (S1) holds (s >= 1), by bisection to ``tol`` m/s; the table's top speed if it
     holds there."""
     top = DNV_TABLE[-1][1]
-    if static_margin(plant_params, top, direction_from_deg, failed) >= 1.0:
+    if static_margin(plant_params, top, direction_from_deg, failed, spreading) >= 1.0:
         return top
     lo, hi = 0.0, top
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        if static_margin(plant_params, mid, direction_from_deg, failed) >= 1.0:
+        if static_margin(plant_params, mid, direction_from_deg, failed, spreading) >= 1.0:
             lo = mid
         else:
             hi = mid
     return lo
 
 
-__all__ = ["DNV_TABLE", "JONSWAP_GAMMA", "MAX_NUMBER", "wind_of", "number_of", "environment", "mean_load",
-           "thrusters_of", "static_margin", "static_limit"]
+__all__ = ["DNV_TABLE", "JONSWAP_GAMMA", "TP_OVER_TZ", "SPREAD_FORCE", "SPREAD_MOMENT", "MAX_NUMBER", "wind_of",
+           "number_of", "environment", "mean_wind_1h", "sea_parameters", "mean_load", "thrusters_of",
+           "static_margin", "static_limit"]

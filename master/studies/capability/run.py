@@ -34,7 +34,12 @@ def run_raw(spec: Spec, case: str, direction: float, wind: float) -> dict:
     r["sea"] = sea
     r["current"] = {"speed": env["current"] / math.sqrt(spec.scale), "direction_deg": towards}  # model scale
     pars = r.setdefault("parameters", {}).setdefault("plant", {})
-    pars.update({"wind.speed": env["wind"], "wind.dir": math.radians(towards), "env.ramp": RAMP_FRACTION * spec.settle})
+    # the plant's NPD gusts are about the 1-hour mean, the table's wind is the 10-minute mean (dnv (E1));
+    # the cos^2 spreading's mean drift (dnv (E2)) through the drift coefficients
+    pars.update({"wind.speed": dnv.mean_wind_1h(env["wind"]), "wind.dir": math.radians(towards),
+                 "env.ramp": RAMP_FRACTION * spec.settle})
+    sp = dnv.sea_parameters(spec.plant_params, wind, direction)
+    pars.update({k: sp[k] for k in ("drift.cx", "drift.cy", "drift.cn")})
     if case != "intact":
         r["faults"] = [[spec.settle, c, v, val] for c, v, val in spec.failures[case]]
     if spec.system is not None:
