@@ -1,21 +1,43 @@
-"""DP capability analysis: cost at the default resolution, and its projection to the full
-36-direction analysis. Prints figures only.
+"""DP capability analysis: the cost of the full default analysis, and how it scales on a Dask cluster.
+Prints figures only.
 
-    python -m benchmarks.bench_capability [--directions 0 90] [--workers 2] [--out DIR]
-    python -m benchmarks.bench_capability --records DIR/runs   # only project from finished runs
+    python -m benchmarks.bench_capability [--directions 0 90 150] [--workers 2]   # project the full analysis
+    python -m benchmarks.bench_capability --records DIR/runs                      # project from an analysis's runs
+    python -m benchmarks.bench_capability --scaling [--directions 0 90] [--repeat 1]  # 1 vs 2 Dask workers
+    python -m benchmarks.bench_capability --settling [--directions 0 90] [--numbers 3 5]  # the settling time
 
-Runs CS3's default spec (master/capability/cs3.toml: 3 h full scale per run, 1 wind
-bisection step, intact + thruster 1) on a few directions, then prints the wall time, the
-runs and the summed CPU time of the runs, and projects the 36-direction analysis: the CPU
-time per direction x 36 / workers. On a loaded machine the wall time measures the queue
-for the cores; the CPU time is the figure to project from (it leaves out the start of the
-Dask workers and the FMU build, a few seconds per worker).
+Projection: runs CS3's default spec (master/capability/cs3.toml: 36 directions, intact and the worst
+single failure, the standard's 3 h window, 3 seeds a trial) on a few of its directions, then prints the
+wall time, the runs and the summed CPU time of the runs, and projects the 36 directions: CPU per
+direction x 36 / workers. The directions' costs differ (a held trial costs seeds x a full window, a
+failed one usually ends early), so sample several. On a machine others load the wall time measures
+the queue for the cores; the runs' CPU time is the figure to project from (it leaves out the start
+of the Dask workers and the FMU build, a few seconds per worker, and is itself inflated by the cache
+and memory traffic of the other load).
+
+Scaling: starts a Dask scheduler and 1, then 2, worker processes (``dask scheduler`` /
+``dask worker``, one thread each) and runs the same analysis (the spec on ``--directions``,
+``--window`` s full scale, a fresh output folder each time) through ``--scheduler``; prints both wall
+times and their ratio, alternating ``--repeat`` times. Each worker is one process, so on a loaded
+machine two workers also get twice one worker's share of the cores: the ratio still shows whether the
+analysis keeps two workers busy (the searches' order, the tail), not how fast a quiet machine is.
+
+Settling: runs the intact vessel of the default spec at ``--numbers`` and ``--directions`` (each with
+the spec's seeds, ``--window`` s full scale, default 1 h) and prints, per run, when the filter's bias
+estimate b_hat settles (the first time after which it stays within 10 % of the mean load's magnitude of
+its mean over the run's second half) and the largest footprint in the settling time's second half
+against the window's: the settling time must cover the first, and the footprint must not be
+larger while settling than after.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import shutil
+import socket
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -31,44 +53,194 @@ def project(records: list[dict], n_dirs_sample: int, workers: int, n_dirs: int =
             "model_s": sum(r.get("end_time_s") or 0.0 for r in records)}
 
 
+def _load() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "?"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _spec(directions, window, seeds):
+    from master.studies.capability import load_spec
+    from master.studies.capability.spec import parse_spec
+
+    spec = load_spec()
+    raw = dict(spec.raw)
+    raw["directions_deg"] = [float(d) for d in directions]
+    if window is not None:
+        raw["duration_full_s"] = float(window)
+    if seeds is not None:
+        raw["seeds"] = int(seeds)
+    return parse_spec(raw, spec.path)
+
+
+def scaling(directions, window, seeds, repeat: int, fmus: Path) -> int:
+    """Wall time of the analysis through a scheduler with 1 and with 2 workers."""
+    from master.studies.capability import run_analysis
+
+    exe = Path(sys.executable).with_name("dask")
+    walls: dict[int, list[float]] = {1: [], 2: []}
+    for rep in range(repeat):
+        for n in (1, 2):
+            port = _free_port()
+            addr = f"tcp://127.0.0.1:{port}"
+            tmp = Path(tempfile.mkdtemp(prefix="dpcosim_bench_scale_"))
+            env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+            procs = [subprocess.Popen([str(exe), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      env=env, cwd=tmp)]
+            try:
+                time.sleep(3.0)
+                for _ in range(n):
+                    procs.append(subprocess.Popen([str(exe), "worker", addr, "--nthreads", "1", "--nworkers", "1",
+                                                   "--no-dashboard", "--local-directory", str(tmp)],
+                                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+                                                  cwd=tmp))
+                from distributed import Client
+
+                with Client(addr, timeout=120) as c:
+                    c.wait_for_workers(n, timeout=300)
+                    c.run(lambda: __import__("master.studies.campaign", fromlist=["worker_fmus"]).worker_fmus())
+                spec = _spec(directions, window, seeds)
+                load0 = _load()
+                t0 = time.perf_counter()
+                res = run_analysis(spec, tmp / "out", scheduler=addr, fmu_dir=fmus, progress=None)
+                wall = time.perf_counter() - t0
+                walls[n].append(wall)
+                print(f"  repeat {rep + 1}, {n} worker(s): wall {wall:.0f} s, {res['runs']} runs, runs' CPU "
+                      f"{res['runs_cpu_s']:.0f} s, load average before {load0}", flush=True)
+            finally:
+                for p in reversed(procs):
+                    p.terminate()
+                for p in procs:
+                    try:
+                        p.wait(timeout=30)
+                    except subprocess.TimeoutExpired:
+                        p.kill()
+                shutil.rmtree(tmp, ignore_errors=True)
+    w1, w2 = sum(walls[1]) / len(walls[1]), sum(walls[2]) / len(walls[2])
+    print(f"scaling on a Dask scheduler, directions {directions}: 1 worker {w1:.0f} s, 2 workers {w2:.0f} s: "
+          f"{w1 / w2:.2f}x (mean of {repeat}; load average now {_load()})")
+    return 0
+
+
+def _settle_stats(rec: dict, settle: float, ramp_end: float, sq: float) -> dict:
+    import numpy as np
+
+    tr = np.array(rec["trace"])
+    t = tr[:, 0]
+    out = {"held": rec["held"], "breach": rec["breach"]}
+    if tr.shape[1] >= 7 and rec["held"]:
+        b = tr[:, 4:7]
+        late = b[t >= 0.5 * t[-1]].mean(axis=0)
+        mag = max(float(np.hypot(late[0], late[1])), 1e-12)
+        off = np.hypot(b[:, 0] - late[0], b[:, 1] - late[1]) > 0.1 * mag
+        last = np.flatnonzero(off)
+        out["bias_settled_full_s"] = float(t[last[-1] + 1] * sq) if last.size else 0.0
+    r = np.hypot(tr[:, 1], tr[:, 2])
+    out["max_footprint_settling_full_m"] = float(r[(t >= ramp_end) & (t < settle)].max(initial=0.0))
+    out["max_footprint_window_full_m"] = float(r[t >= settle].max(initial=0.0))
+    return out
+
+
+def settling(directions, numbers, window, fmus: Path) -> int:
+    """When the filter's bias estimate settles in held runs (intact), against the spec's settling time."""
+    import math
+    from concurrent.futures import ProcessPoolExecutor
+
+    from master.studies import dnv
+    from master.studies.capability.run import run_capability_task, run_raw, run_key
+    from master.studies.capability.spec import RAMP_FRACTION
+
+    spec = _spec(directions, window if window is not None else 3600.0, None)
+    sq = math.sqrt(spec.scale)
+    f_max = [t[2] for t in dnv.thrusters_of(spec.plant_params)]
+    tasks = []
+    for d in spec.directions:
+        for n in numbers:
+            for k in range(spec.seeds):
+                w = dnv.wind_of(n)
+                tasks.append({"key": run_key("intact", d, w, k), "case": "intact", "direction_deg": d, "wind_mps": w,
+                              "k": k, "seed": spec.seed_of("intact", d, k), "task_hash": "-",
+                              "raw": run_raw(spec, "intact", d, w, k), "base_path": spec.base_path,
+                              "criteria": spec.criteria.task(), "settle": spec.settle, "failure_at": None,
+                              "f_max": f_max, "failed": [], "util_window": 600.0 / sq})
+    load0 = _load()
+    with ProcessPoolExecutor(2) as ex:
+        recs = list(ex.map(run_capability_task, tasks, [str(fmus)] * len(tasks)))
+    print(f"settling of the default spec ({spec.settle * sq:.0f} s full scale, the environment ramped in over the "
+          f"first {RAMP_FRACTION * spec.settle * sq:.0f} s), {len(recs)} runs, load average before {load0}:")
+    settled = []
+    for t, rec in zip(tasks, recs):
+        st = _settle_stats(rec, spec.settle, RAMP_FRACTION * spec.settle, sq)
+        if "bias_settled_full_s" in st:
+            settled.append(st["bias_settled_full_s"])
+        print(f"  {t['direction_deg']:g} deg DP{dnv.number_of(t['wind_mps'])} seed {t['k'] + 1}: "
+              + ("held" if st["held"] else f"lost ({st['breach']})")
+              + (f", bias settled at {st['bias_settled_full_s']:.0f} s" if "bias_settled_full_s" in st else "")
+              + f", footprint max {st['max_footprint_settling_full_m']:.2f} m in the settling's second half, "
+                f"{st['max_footprint_window_full_m']:.2f} m in the window")
+    if settled:
+        print(f"  bias settled after {min(settled):.0f}-{max(settled):.0f} s full scale (median "
+              f"{sorted(settled)[len(settled) // 2]:.0f} s); settling time {spec.settle * sq:.0f} s")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--directions", type=float, nargs="+", default=[0.0, 90.0, 150.0])
+    ap.add_argument("--directions", type=float, nargs="+", default=[0.0, 60.0, 90.0, 150.0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--records", type=Path, default=None, help="project from the run records in this folder only")
+    ap.add_argument("--scaling", action="store_true", help="1 vs 2 workers on a Dask scheduler")
+    ap.add_argument("--window", type=float, default=None, help="s full scale (default: the spec's 3 h)")
+    ap.add_argument("--seeds", type=int, default=None, help="runs a trial (default: the spec's)")
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--settling", action="store_true", help="when the filter settles, against the settling time")
+    ap.add_argument("--numbers", type=int, nargs="+", default=[3, 5], help="--settling: DP numbers to run")
+    ap.add_argument("--fmus", type=Path, default=None, help="FMU folder (default: a temporary one, built)")
     a = ap.parse_args()
-    try:
-        load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    except OSError:
-        load = "?"
     if a.records is not None:
         recs = [json.loads(p.read_text()) for p in sorted(a.records.glob("*.json"))]
         dirs = {r["direction_deg"] for r in recs}
         p = project(recs, len(dirs), a.workers)
-        print(f"{p['runs']} finished runs over {len(dirs)} directions (load average now {load}): CPU {p['runs_cpu_s']:.0f} s, "
-              f"{p['model_s']:.0f} s simulated, held {100 * p['held_fraction']:.0f} %; CPU per direction "
-              f"{p['cpu_per_direction_s']:.0f} s -> 36 directions on {a.workers} workers ~ {p['projected_wall_min']:.1f} min "
-              "(the directions sampled may be incomplete)")
+        print(f"{p['runs']} finished runs over {len(dirs)} directions (load average now {_load()}): CPU "
+              f"{p['runs_cpu_s']:.0f} s, {p['model_s']:.0f} s simulated, held {100 * p['held_fraction']:.0f} %; CPU "
+              f"per direction {p['cpu_per_direction_s']:.0f} s -> 36 directions on {a.workers} workers ~ "
+              f"{p['projected_wall_min']:.1f} min (the directions sampled may be incomplete)")
         return 0
-    from master.studies.capability import load_spec, run_analysis
+    from master.studies.runner import ensure_built
 
-    spec = load_spec()
-    spec.directions = [float(d) for d in a.directions]
+    fmus = ensure_built(a.fmus or Path(tempfile.mkdtemp(prefix="dpcosim_bench_fmus_")), quiet=True)
+    if a.scaling:
+        return scaling(a.directions, a.window, a.seeds, a.repeat, fmus)
+    if a.settling:
+        return settling(a.directions, a.numbers, a.window, fmus)
+    from master.studies.capability import run_analysis
+
+    spec = _spec(a.directions, a.window, a.seeds)
     out = a.out or Path(tempfile.mkdtemp(prefix="dpcosim_bench_cap_"))
+    load0 = _load()
     t0 = time.perf_counter()
-    res = run_analysis(spec, out, workers=a.workers, progress=None)
+    res = run_analysis(spec, out, workers=a.workers, fmu_dir=fmus, progress=None)
     wall = time.perf_counter() - t0
     recs = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
     p = project(recs, len(spec.directions), a.workers)
-    print(f"CS3 default spec on {len(spec.directions)} directions {a.directions}, {a.workers} workers, load average "
-          f"before {load}: wall {wall:.0f} s, {p['runs']} runs, runs' CPU {p['runs_cpu_s']:.0f} s "
-          f"({p['model_s']:.0f} s simulated, held {100 * p['held_fraction']:.0f} %)")
-    print(f"  projection, 36 directions x {len(spec.cases)} cases on {a.workers} workers from the CPU time: "
-          f"{p['projected_wall_min']:.1f} min (budget 30 min); from this wall time: "
-          f"{wall / len(spec.directions) * 36 / 60:.1f} min")
-    for case, c in res["cases"].items():
-        print(f"  {case}: DP numbers {c['dp_number']}, limits {c['limit_wind_mps']} m/s")
+    print(f"CS3 default spec ({spec.seeds} seeds, {res['time_domain']['window_s_full']:.0f} s window) on "
+          f"{len(spec.directions)} directions {a.directions}, {a.workers} workers, load average before {load0}: "
+          f"wall {wall:.0f} s, {p['runs']} runs, runs' CPU {p['runs_cpu_s']:.0f} s ({p['model_s']:.0f} s simulated, "
+          f"held {100 * p['held_fraction']:.0f} %)")
+    print(f"  projection, 36 directions on {a.workers} workers from the runs' CPU time: {p['projected_wall_min']:.1f} "
+          f"min (budget 60 min); from this wall time: {wall / len(spec.directions) * 36 / 60:.1f} min")
+    print(f"  {res['notation']['level1']}  {res['notation']['level3']} (of these directions only)")
+    for case, c in res["time_domain"]["cases"].items():
+        print(f"  {case}: DP numbers {c['dp_number']}")
     return 0
 
 

@@ -1,13 +1,10 @@
-"""DP capability analysis (master/studies/capability.py, master/studies/dnv.py):
-the DNV-ST-0111 environment, the static (Level-1-style) check against the plant's own
-dynamics, the search against a known limit, and a --quick analysis end to end with
-its physics checks (time domain within the static limit, failure never above intact)
-and its resume."""
+"""DP capability analysis: the DNV-ST-0111 environment (master/studies/dnv.py), the plant-load
+static balance against the plant's own dynamics, the specs' Level 1 against hand calculations and
+independent estimates, the searches and verdicts against oracles. Level 1's formulas are in
+tests/test_capability_level1.py, the spec checks and an end-to-end run in tests/test_capability_run.py."""
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,9 +12,9 @@ import pytest
 from fmus.vessel_plant.model import VesselPlant
 from fmus.vessel_plant.params import default_params
 from master.studies import dnv
-from master.studies.capability import CapabilityError, Search, load_spec, parse_spec
-
-QUICK_SPEC = Path(__file__).with_name("capability_quick.toml")
+from master.studies.capability import Search, Trial, load_spec
+from master.studies.capability import level1 as L1
+from master.studies.capability.spec import SPEC_DIR
 
 
 def test_environment_table_is_monotone_and_interpolates():
@@ -30,6 +27,15 @@ def test_environment_table_is_monotone_and_interpolates():
         assert dnv.number_of(lo[1]) == lo[0] and dnv.number_of(hi[1] - 1e-6) == lo[0]
     with pytest.raises(ValueError, match="wind speed"):
         dnv.environment(40.0)
+
+
+def test_table_winds_are_the_upper_limits_of_the_beaufort_bands():
+    """Each number's wind is the top of its Beaufort force (WMO: force 1 to 11 end at 1.5, 3.3, 5.4,
+    7.9, 10.7, 13.8, 17.1, 20.7, 24.4, 28.4, 32.6 m/s; force 2's 3.3 is written 3.4 in the table,
+    the lower limit of force 3), not the middle of it."""
+    wmo_upper = [1.5, 3.3, 5.4, 7.9, 10.7, 13.8, 17.1, 20.7, 24.4, 28.4, 32.6]
+    for (n, w, *_), top in zip(dnv.DNV_TABLE[1:], wmo_upper):
+        assert abs(w - top) <= 0.1 + 1e-9, n
 
 
 def test_ten_minute_wind_is_the_npd_mean_of_the_one_hour_wind():
@@ -92,19 +98,59 @@ def test_static_limit_is_where_the_margin_crosses_one_and_failure_lowers_it():
         assert dnv.static_limit(p, d, failed=[1]) <= v + 1e-9
 
 
+# ----------------------------------------------------------------------------- Level 1 of the specs
+def test_level1_number_is_the_one_before_the_first_failure_from_below():
+    spec = load_spec()
+    for d in (0.0, 50.0, 90.0, 150.0):
+        r = L1.number(spec.level1, d, [3])
+        n, m = r["number"], r["margins"]
+        assert all(s >= 1.0 - 1e-9 for s in m[:n])
+        assert n == dnv.MAX_NUMBER or m[n] < 1.0
+        assert dnv.wind_of(n) <= r["limit_wind_mps"] < (dnv.wind_of(n + 1) if n < 11 else 99)
+
+
+def test_supply_vessel_beam_number_against_the_hand_balance():
+    """At 90 deg only the four tunnels give sway: 4 x 0.9 x 200 kN = 720 kN. By hand from (L1)-(L3)
+    (18 m x 6 m hull, 470 m2 side wind area): number 8 needs 1.25 x (111 + 79 + 249) = 549 kN, number 9
+    1.25 x (154 + 79 + 367) = 750 kN, so Level 1 gives 8 (the issue's independent estimate: 8)."""
+    sv = load_spec(SPEC_DIR / "supply_vessel.toml")
+    y8 = L1.loads(sv.level1.hull, 20.7, 90.0)["required"][1]  # N: the thrust to starboard against a load to port
+    y9 = L1.loads(sv.level1.hull, 24.4, 90.0)["required"][1]
+    assert y8 == pytest.approx(549e3, rel=0.01) and y9 == pytest.approx(750e3, rel=0.01)
+    assert L1.number(sv.level1, 90.0)["number"] == 8
+
+
+def test_cs3_level1_within_the_independent_estimates():
+    """CS3 intact 9-11 and thruster 1 lost 8-11 at every direction (the issue's independent Level-1
+    estimates); the bow thruster's loss is worse in beam seas (the aft pair alone cannot balance a
+    side force's moment)."""
+    spec = load_spec()
+    dirs = [0.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0, 270.0]
+    intact = [L1.number(spec.level1, d)["number"] for d in dirs]
+    t1 = [L1.number(spec.level1, d, [1])["number"] for d in dirs]
+    t3 = L1.number(spec.level1, 90.0, [3])["number"]
+    assert all(9 <= n <= 11 for n in intact) and all(8 <= n <= 11 for n in t1)
+    assert t3 < min(t1)
+
+
+# ----------------------------------------------------------------------------- search and verdict
+def _run(search: Search, holds) -> tuple:
+    tried = []
+    while (w := search.next()) is not None:
+        assert w not in tried
+        tried.append(w)
+        search.feed(holds(w))
+    return search.result, tried
+
+
 @pytest.mark.parametrize("v_true", [0.7, 3.0, 6.0, 9.9, 12.5, 19.0, 27.0, 33.0])
 @pytest.mark.parametrize("start", [1, 5, 11])
 @pytest.mark.parametrize("steps", [0, 1, 3])
-def test_search_finds_a_known_limit(v_true, start, steps):
+@pytest.mark.parametrize("mode", ["from_static", "ascending"])
+def test_search_finds_a_known_limit(v_true, start, steps, mode):
     """Against an oracle 'held iff wind <= v_true': the number is number_of(v_true) (capped at
     11), and the limiting wind brackets v_true to within one bisection step."""
-    s = Search("intact", 0.0, start, dnv.MAX_NUMBER, steps)
-    tried = set()
-    while (w := s.next()) is not None:
-        assert w not in tried
-        tried.add(w)
-        s.feed(w <= v_true + 1e-12)
-    n, lim, capped = s.result
+    (n, lim, capped), _ = _run(Search("intact", 0.0, start, dnv.MAX_NUMBER, steps, mode), lambda w: w <= v_true + 1e-12)
     if v_true >= dnv.DNV_TABLE[-1][1]:
         assert capped and n == dnv.MAX_NUMBER
         return
@@ -113,67 +159,35 @@ def test_search_finds_a_known_limit(v_true, start, steps):
     assert lim <= v_true + 1e-12 < lim + step + 1e-9
 
 
-def test_spec_refuses_bad_keys_by_name(tmp_path):
-    with pytest.raises(CapabilityError, match="criteria.radius_m"):
-        parse_spec({"criteria": {"radius_m": -1.0}}, tmp_path / "x.toml")
-    with pytest.raises(CapabilityError, match="unknown key"):
-        parse_spec({"wind": 3}, tmp_path / "x.toml")
-    with pytest.raises(CapabilityError, match="failures.bad"):
-        parse_spec({"failures": {"bad": "no_such_fault"}}, tmp_path / "x.toml")
+def test_ascending_search_stops_at_the_first_failure_and_from_static_may_not():
+    """A non-monotone outcome (number 5 fails, 6 and 7 hold): [2.4.4] gives 4; from number 7 down
+    the search stops at the first held number, 7. The two agree where the outcome is monotone."""
+    def holds(w):
+        return dnv.number_of(w) in (1, 2, 3, 4, 6, 7)
+    (n_a, _, _), tried_a = _run(Search("intact", 0.0, 1, 11, 0, "ascending"), holds)
+    (n_s, _, _), tried_s = _run(Search("intact", 0.0, 7, 11, 0, "from_static"), holds)
+    assert n_a == 4 and [dnv.number_of(w) for w in tried_a] == [1, 2, 3, 4, 5]
+    assert n_s == 7 and [dnv.number_of(w) for w in tried_s] == [7, 8]
 
 
-def test_default_specs_load():
-    cs3 = load_spec()
-    assert len(cs3.directions) == 36 and cs3.cases == ["intact", "thruster1"]
-    assert cs3.duration == pytest.approx(cs3.settle + round(3600 / math.sqrt(30)))
-    sv = load_spec(Path(__file__).parents[1] / "master" / "capability" / "supply_vessel.toml", quick=True)
-    assert sv.scale == 1.0 and len(sv.directions) == 12 and sv.failed_thrusters("main5") == [5]
+def test_a_search_capped_at_zero_runs_nothing():
+    s = Search("thruster3", 90.0, 0, 0, 0, "from_static")
+    assert s.next() is None and s.result == (0, 0.0, True)
 
 
-@pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
-    from master.cli import main
-
-    out = tmp_path_factory.mktemp("capability")
-    rc = main(["capability", str(QUICK_SPEC), "--quick", "--out", str(out), "--workers", "2"])
-    assert rc == 0
-    return out
-
-
-def test_quick_end_to_end_outputs(quick_run):
-    res = json.loads((quick_run / "capability.json").read_text())
-    assert set(res) >= {"vessel", "criteria", "directions_deg", "cases", "runs", "wall_s"}
-    assert res["directions_deg"] == [0.0, 90.0, 150.0]
-    for case in ("intact", "thruster1"):
-        c = res["cases"][case]
-        assert len(c["dp_number"]) == len(c["limit_wind_mps"]) == 3
-        for n, v in zip(c["dp_number"], c["limit_wind_mps"]):
-            assert dnv.wind_of(n) <= v + 1e-9
-    assert res["runs"] == len(list((quick_run / "runs").glob("*.json")))
-    for f in ("capability.png", "capability.md", "footprints/dir_000.png", "footprints/dir_090.png"):
-        assert (quick_run / f).stat().st_size > 0
-
-
-def test_quick_time_domain_within_static_and_failure_within_intact(quick_run):
-    """The physics checks: the time-domain limit never exceeds the static limit by more
-    than one bisection step, and a failure case never holds more than one bisection step
-    above the intact vessel."""
-    res = json.loads((quick_run / "capability.json").read_text())
-    assert all(not dirs for dirs in res["checks"]["time_domain_above_static"].values())
-    assert not res["checks"]["failure_above_intact"]["thruster1"]
-    it, fl = res["cases"]["intact"], res["cases"]["thruster1"]
-    for i in range(3):
-        step = (dnv.wind_of(min(it["dp_number"][i] + 1, 11)) - dnv.wind_of(it["dp_number"][i])) / 2
-        assert fl["limit_wind_mps"][i] <= it["limit_wind_mps"][i] + step + 1e-9
-        assert it["limit_wind_mps"][i] <= it["static_limit_wind_mps"][i] + step + 1e-9
-
-
-def test_quick_resume_reads_the_finished_runs(quick_run):
-    """Started again on the same folder, the analysis runs nothing and gives the same answer."""
-    from master.cli import main
-
-    before = json.loads((quick_run / "capability.json").read_text())
-    assert main(["capability", str(QUICK_SPEC), "--quick", "--out", str(quick_run), "--workers", "1"]) == 0
-    after = json.loads((quick_run / "capability.json").read_text())
-    assert after["runs_new"] == 0 and after["runs_resumed"] == before["runs"]
-    assert after["cases"] == before["cases"]
+def test_trial_holds_only_if_every_run_holds_and_asks_in_order():
+    t = Trial(3)
+    assert t.needed() == 0 and t.verdict is None
+    t.feed(0, True)
+    assert t.needed() == 1
+    t.feed(2, True)  # a run started ahead
+    assert t.needed() == 1 and t.verdict is None
+    t.feed(1, True)
+    assert t.verdict is True and t.needed() is None
+    f = Trial(3)
+    f.feed(0, True)
+    f.feed(1, False)
+    assert f.verdict is False and f.needed() is None
+    g = Trial(3)
+    g.feed(1, False)  # ahead: the verdict waits for run 0
+    assert g.verdict is None and g.needed() == 0

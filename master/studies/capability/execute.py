@@ -1,29 +1,181 @@
-"""Running the analysis: the runs on Dask, the finished runs read back (resume), the outputs."""
+"""Running the analysis: the checks before the first run, Level 1, the time-domain runs on Dask,
+the stored runs read back (resume), the outputs.
+
+Order of a run of :func:`run_analysis`:
+
+1. the spec is checked against the built FMUs (every case's failure events, every parameter):
+   a :class:`CapabilityError` before anything runs;
+2. Level 1 for every case and direction (master.studies.capability.level1), and the static
+   balance of the plant's own loads (dnv (S1)) for the cases the time domain runs;
+3. the time-domain cases of each direction: intact, and the failure cases of the spec's
+   ``time_domain_failures``: ``"worst"`` = at each direction the failure case with the lowest
+   Level-1 number (then the lowest limiting wind), ``"all"``, or a list;
+4. the searches (master.studies.capability.search), one per (case, direction), a failure case's
+   once its direction's intact search has its number (the failure case is not tried above it);
+   their runs go to
+   a Dask cluster (a LocalCluster of ``workers`` processes, or the scheduler at ``scheduler``), each
+   as soon as its search knows what it needs. Seeds of a trial go one after the other; only when a
+   worker would otherwise be idle is the next seed of a running trial started ahead (it is kept
+   for resume if it turns out not to be needed);
+5. every finished run is a JSON record in ``OUT/runs`` (:mod:`.run`: its verdict, maxima,
+   utilisation, a 1 s trace, the hash of its inputs and the checksum of its content). A record is
+   reused only if it is a well-formed record of this run's key with this run's input hash and a
+   checksum that matches its content; any other is run again, and the output says which and why.
+"""
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from pathlib import Path
 from typing import Callable
 
 from master.studies import dnv
+from master.studies.capability import level1 as L1
 from master.studies.capability.report import summarise, write_outputs
-from master.studies.capability.run import run_capability_task, run_key, run_raw
-from master.studies.capability.search import Search, static_limits
-from master.studies.capability.spec import Spec
+from master.studies.capability.run import (UTILISATION_WINDOW_FULL_S, record_problem, run_capability_task, run_key,
+                                           run_raw, task_hash)
+from master.studies.capability.search import Search, Trial
+from master.studies.capability.spec import CapabilityError, Spec
 
 
-def _load_records(runs_dir: Path, fingerprint: str) -> dict[str, dict]:
-    out = {}
-    for f in sorted(runs_dir.glob("*.json")):
+# ----------------------------------------------------------------------------- checks before the runs
+def check_spec_against_fmus(spec: Spec, fmu_dir: Path) -> set[str]:
+    """Refuse, before any run, what the built FMUs do not have: every case's failure events and
+    every parameter (CapabilityError naming the case); return the filter's variable names."""
+    from master.studies.runner import system_path
+    from master.system.scenario import ScenarioError, parse_scenario
+    from master.system.ssd import load_ssd
+
+    cache: dict = {}
+    filt: set[str] = set()
+    for case in spec.case_names:
+        raw = run_raw(spec, case, spec.directions[0], dnv.wind_of(1))
         try:
-            r = json.loads(f.read_text())
-        except (OSError, ValueError):
-            continue  # a run killed while writing: run again
-        if r.get("fingerprint") == fingerprint and r.get("error") is None:
-            out[r["key"]] = r
+            sc = parse_scenario(raw, spec.base_path)
+            ssd = system_path(sc, Path(fmu_dir))
+            if ssd not in cache:
+                cache[ssd] = load_ssd(ssd)
+            sc.check_against(cache[ssd])
+        except (ScenarioError, OSError, ValueError) as e:
+            key = "scenario" if case == "intact" else (f"failures.{case}" if spec.cases[case].origin == "spec"
+                                                       else f"case {case}")
+            raise CapabilityError(spec.path, key, str(e).splitlines()[0]) from None
+        comps = cache[ssd].components
+        if "ekf" in comps:
+            filt = set(comps["ekf"].variables)
+    return filt
+
+
+def fmu_sources(spec: Spec, fmu_dir: Path) -> dict[str, str]:
+    """The source hash of every FMU of the spec's system (master.system.build): a change of an
+    FMU's sources makes the stored runs of the old one stale."""
+    from master.studies.runner import system_path
+    from master.system import build as _build
+    from master.system.scenario import parse_scenario
+    from master.system.ssd import load_ssd
+
+    sc = parse_scenario(run_raw(spec, "intact", spec.directions[0], dnv.wind_of(1)), spec.base_path)
+    ssd = load_ssd(system_path(sc, Path(fmu_dir)))
+    out = {}
+    for c in ssd.components.values():
+        name = Path(c.source).stem
+        if name in _build.FMU_SPECS:
+            out[name] = _build.source_hash(name)
     return out
+
+
+# ----------------------------------------------------------------------------- Level 1 and the statics
+def level1_results(spec: Spec) -> dict[str, list[dict]]:
+    """Level-1 number, limiting wind and margins per case and direction."""
+    return {case: [L1.number(spec.level1, d, spec.failed_thrusters(case)) for d in spec.directions]
+            for case in spec.case_names}
+
+
+def worst_failures(spec: Spec, l1: dict[str, list[dict]]) -> list[str | None]:
+    """Per direction, the failure case with the lowest Level-1 number, then the lowest limiting
+    wind (the first in spec order among equals); None without failure cases."""
+    out = []
+    for i in range(len(spec.directions)):
+        best = None
+        for case in spec.failure_cases:
+            r = l1[case][i]
+            key = (r["number"], r["limit_wind_mps"])
+            if best is None or key < best[0]:
+                best = (key, case)
+        out.append(best[1] if best else None)
+    return out
+
+
+def time_domain_cases(spec: Spec, worst: list[str | None]) -> list[list[str]]:
+    """Per direction, the cases the time domain runs: intact first."""
+    out = []
+    for i in range(len(spec.directions)):
+        if spec.time_domain_failures == "worst":
+            fl = [worst[i]] if worst[i] else []
+        elif spec.time_domain_failures == "all":
+            fl = list(spec.failure_cases)
+        else:
+            fl = list(spec.time_domain_failures)
+        out.append(["intact"] + fl)
+    return out
+
+
+def static_plant(spec: Spec, td_cases: list[list[str]]) -> dict[str, list[float | None]]:
+    """The static limit (m/s) of the plant's own loads (dnv (S1), no factors) per case and
+    direction, where the time domain runs the case (None elsewhere)."""
+    out: dict[str, list[float | None]] = {c: [None] * len(spec.directions) for c in spec.case_names}
+    for i, d in enumerate(spec.directions):
+        for c in td_cases[i]:
+            out[c][i] = dnv.static_limit(spec.plant_params, d, spec.failed_thrusters(c), spreading=spec.spreading)
+    return out
+
+
+# ----------------------------------------------------------------------------- stored runs
+class Store:
+    """The run records of ``OUT/runs``: read once, each checked before reuse (run.record_problem)."""
+
+    def __init__(self, runs_dir: Path, say: Callable[[str], None]):
+        self.dir = runs_dir
+        self.records: dict[str, dict] = {}
+        self.problems: dict[str, str] = {}
+        for f in sorted(runs_dir.glob("*.json")):
+            try:
+                rec = json.loads(f.read_text())
+            except (OSError, ValueError) as e:
+                self.problems[f.stem] = f"not readable JSON ({type(e).__name__})"
+                continue
+            why = record_problem(rec, f.stem)
+            if why:
+                self.problems[f.stem] = why
+            else:
+                self.records[f.stem] = rec
+        for k, why in self.problems.items():
+            say(f"  stored run {self.dir / (k + '.json')}: {why}: it is run again")
+        self.other_inputs = 0
+        self.redone = 0
+        self.reused = 0
+
+    def get(self, key: str, thash: str) -> dict | None:
+        rec = self.records.get(key)
+        if rec is None:
+            if key in self.problems:
+                self.redone += 1
+                del self.problems[key]
+            return None
+        if rec["task_hash"] != thash:
+            self.other_inputs += 1
+            del self.records[key]
+            return None
+        self.reused += 1
+        return rec
+
+    def put(self, rec: dict) -> None:
+        self.records[rec["key"]] = rec
+        tmp = self.dir / f".{rec['key']}.json.tmp"
+        tmp.write_text(json.dumps(rec))
+        os.replace(tmp, self.dir / f"{rec['key']}.json")  # a run killed while writing leaves no half record
 
 
 def _client(scheduler, workers):
@@ -36,11 +188,12 @@ def _client(scheduler, workers):
     for k, v in SINGLE_THREAD_ENV.items():  # inherited by the worker processes before they import numpy
         os.environ.setdefault(k, v)
     n = max(1, workers or os.cpu_count() or 1)
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                            silence_logs=40)
     return Client(cluster), cluster
 
 
+# ----------------------------------------------------------------------------- the analysis
 def run_analysis(spec: Spec, out: Path | str, workers: int | None = None, scheduler=None,
                  fmu_dir: Path | str | None = None, progress: Callable[[str], None] | None = print) -> dict:
     """Run (or resume) the analysis into ``out``; write the outputs; return capability.json's dict."""
@@ -48,102 +201,157 @@ def run_analysis(spec: Spec, out: Path | str, workers: int | None = None, schedu
     runs_dir = out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    fp = spec.fingerprint()
-    cache = _load_records(runs_dir, fp)
-    resumed = len(cache)
     say = progress or (lambda s: None)
-    say(f"capability {spec.path.name}: {spec.vessel}, {len(spec.directions)} directions x {len(spec.cases)} cases, "
-        f"runs of {spec.duration:g} s (model scale; settle {spec.settle:g} s)"
-        + (f", {resumed} finished runs read back from {runs_dir}" if resumed else ""))
-    statics = static_limits(spec)
-    fdir = None
-    if scheduler is None:
-        from master.studies.runner import ensure_built
+    from master.studies.runner import ensure_built
 
-        fdir = str(ensure_built(Path(fmu_dir) if fmu_dir else out / "fmus", quiet=True).resolve())
-        from master.studies.campaign import check_tasks
-        from master.system.scenario import parse_scenario
-
-        probe = run_raw(spec, spec.cases[-1], spec.directions[0], dnv.wind_of(1))
-        parse_scenario(probe, spec.base_path)
-        check_tasks([{"id": "probe", "raw": probe, "base_path": spec.base_path, "sea_state": "dnv",
-                      "fault": spec.cases[-1], "variation": "-"}], Path(fdir), spec.path)
-    thr = dnv.thrusters_of(spec.plant_params)
-    f_max = [t[2] for t in thr]
-    searches = [Search(c, d, dnv.number_of(statics[c][i]), spec.max_number, spec.bisection_steps)
-                for c in spec.cases for i, d in enumerate(spec.directions)]
+    local_fmus = ensure_built(Path(fmu_dir) if fmu_dir else out / "fmus", quiet=True).resolve()
+    filter_vars = check_spec_against_fmus(spec, local_fmus)
+    sources = fmu_sources(spec, local_fmus)
+    fdir = None if scheduler is not None else str(local_fmus)
+    l1 = level1_results(spec)
+    worst = worst_failures(spec, l1)
+    td_cases = time_domain_cases(spec, worst)
+    statics = static_plant(spec, td_cases)
+    store = Store(runs_dir, say)
+    n_td = sum(len(c) for c in td_cases)
+    say(f"capability {spec.path.name}: {spec.vessel}, {len(spec.directions)} directions, {n_td} time-domain "
+        f"searches ({spec.search}), {spec.seeds} seed(s) a trial, runs of {spec.duration:g} s (model scale; settle "
+        f"{spec.settle:g} s), {len(store.records)} stored run(s) in {runs_dir}")
+    f_max = [t[2] for t in dnv.thrusters_of(spec.plant_params)]
+    crit = spec.criteria.task()
+    searches: dict[tuple[str, float], Search] = {}
+    trials: dict[tuple[str, float, float], Trial] = {}
     records: dict[str, dict] = {}
+    for i, d in enumerate(spec.directions):
+        searches[("intact", d)] = Search("intact", d, l1["intact"][i]["number"], spec.max_number,
+                                         spec.bisection_steps, spec.search)
 
-    def task_of(s: Search, wind: float) -> dict:
-        key = run_key(s.case, s.direction, wind)
-        return {"key": key, "case": s.case, "direction_deg": s.direction, "wind_mps": wind,
-                "seed": spec.seed + spec.directions.index(s.direction), "fingerprint": fp,
-                "raw": run_raw(spec, s.case, s.direction, wind), "base_path": spec.base_path,
-                "criteria": {"radius_m": spec.criteria.radius_m, "heading_deg": spec.criteria.heading_deg,
-                             "utilisation": spec.criteria.utilisation, "radius_full_m": spec.criteria.radius_full_m,
-                             "drift_off": spec.criteria.drift_off},
-                "settle": spec.settle, "f_max": f_max, "failed": spec.failed_thrusters(s.case)}
+    def task_of(s: Search, wind: float, k: int) -> dict:
+        t = {"key": run_key(s.case, s.direction, wind, k), "case": s.case, "direction_deg": s.direction,
+             "wind_mps": wind, "k": k, "seed": spec.seed_of(s.case, s.direction, k),
+             "raw": run_raw(spec, s.case, s.direction, wind, k, filter_vars), "base_path": spec.base_path,
+             "criteria": crit, "settle": spec.settle, "failure_at": spec.failure_at if s.case != "intact" else None,
+             "f_max": f_max, "failed": spec.failed_thrusters(s.case), "sources": sources,
+             "util_window": round(UTILISATION_WINDOW_FULL_S / math.sqrt(spec.scale), 6)}
+        t["task_hash"] = task_hash(t)
+        return t
 
-    def advance(s: Search) -> dict | None:
-        """Feed cached results until the search needs a new run; return that task (or None)."""
-        while True:
-            w = s.next()
-            if w is None:
-                return None
-            key = run_key(s.case, s.direction, w)
-            if key in cache:
-                records[key] = cache[key]
-                s.feed(cache[key]["held"])
-                continue
-            return task_of(s, w)
+    def finished(s: Search) -> None:
+        """A finished intact search starts its direction's failure searches, from the intact number
+        (from_static) or 1 (ascending), never above it."""
+        if s.case != "intact":
+            return
+        i = spec.directions.index(s.direction)
+        for c in td_cases[i][1:]:  # a failure is not tried above the intact vessel's number
+            searches[(c, s.direction)] = Search(c, s.direction, s.result[0], s.result[0], spec.bisection_steps,
+                                                spec.search)
 
+    in_flight: dict[str, tuple] = {}  # run key -> (search, trial, k, task)
     n_new = 0
-    first = [(s, advance(s)) for s in searches]
-    first = [(s, t) for s, t in first if t is not None]
-    client, cluster = _client(scheduler, workers) if first else (None, None)
-    try:
-        pending = {}
-        if client is not None:
+    client = cluster = None
+    ac = None
+
+    def submit(s: Search, trial: Trial, k: int, task: dict) -> None:
+        nonlocal client, cluster, ac
+        if client is None:
             from distributed import as_completed
 
+            client, cluster = _client(scheduler, workers)
             ac = as_completed()
-            for s, t in first:
-                f = client.submit(run_capability_task, t, fdir, key=f"dpcosim-cap-{t['key']}-{time.time_ns()}",
-                                  pure=False)
-                pending[f.key] = (s, t)
-                ac.add(f)
-            n_workers = max(1, len(client.scheduler_info().get("workers", {})) or 1)
-            for f in ac:
-                s, t = pending.pop(f.key)
-                rec = f.result()
-                n_new += 1
+        f = client.submit(run_capability_task, task, fdir, key=f"dpcosim-cap-{task['key']}-{time.time_ns()}",
+                          pure=False)
+        in_flight[task["key"]] = (s, trial, k, task, f)
+        ac.add(f)
+
+    def n_workers() -> int:
+        if client is None:
+            return max(1, workers or os.cpu_count() or 1)
+        return max(1, len(client.scheduler_info().get("workers", {})) or 1)
+
+    def pump() -> None:
+        """Feed stored results and submit what the searches need; then, with idle workers, the
+        next seed of a running trial ahead."""
+        progress_made = True
+        while progress_made:
+            progress_made = False
+            for s in list(searches.values()):
+                while s.result is None:
+                    w = s.next()
+                    trial = trials.setdefault((s.case, s.direction, w), Trial(spec.seeds))
+                    k = trial.needed()
+                    while k is not None:
+                        t = task_of(s, w, k)
+                        rec = store.get(t["key"], t["task_hash"])
+                        if rec is None:
+                            break
+                        records[rec["key"]] = rec
+                        trial.feed(k, rec["held"])
+                        k = trial.needed()
+                    if trial.verdict is not None:
+                        s.feed(trial.verdict)
+                        progress_made = True
+                        if s.result is not None:
+                            finished(s)
+                        continue
+                    key = run_key(s.case, s.direction, w, k)
+                    if key not in in_flight:
+                        submit(s, trial, k, task_of(s, w, k))
+                    break
+        # speculation: idle workers take the next seed of a running trial
+        while len(in_flight) < n_workers():
+            cand = None
+            for (s, trial, k, task, f) in in_flight.values():
+                for k2 in range(k + 1, spec.seeds):
+                    key = run_key(s.case, s.direction, task["wind_mps"], k2)
+                    if key not in in_flight and k2 not in trial.results:
+                        cand = (s, trial, k2, task["wind_mps"])
+                        break
+                if cand:
+                    break
+            if cand is None:
+                break
+            s, trial, k2, w = cand
+            t = task_of(s, w, k2)
+            rec = store.get(t["key"], t["task_hash"])
+            if rec is not None:
                 records[rec["key"]] = rec
-                if rec.get("error") is None:
-                    cache[rec["key"]] = rec
-                    (runs_dir / f"{rec['key']}.json").write_text(json.dumps(rec))
-                    s.feed(rec["held"])
-                else:
-                    s.feed(False)
-                nt = advance(s)
-                if nt is not None:
-                    nf = client.submit(run_capability_task, nt, fdir, key=f"dpcosim-cap-{nt['key']}-{time.time_ns()}",
-                                       pure=False)
-                    pending[nf.key] = (s, nt)
-                    ac.add(nf)
-                left = sum(x.remaining_estimate() for x in searches)
-                el = time.perf_counter() - t_start
-                eta = el / n_new * left if n_new else float("nan")
-                verdict = "held" if rec["held"] else ("ERROR " + rec["error"] if rec.get("error") else rec["breach"])
-                say(f"  [{n_new} done, ~{left} to go, ETA {eta / 60:.1f} min] {rec['case']} {rec['direction_deg']:g} deg "
-                    f"{rec['wind_mps']:.2f} m/s: {verdict} ({rec['wall_s']:.1f} s on {n_workers} worker(s))")
+                trial.feed(k2, rec["held"])
+                continue
+            submit(s, trial, k2, t)
+
+    try:
+        pump()
+        while in_flight:
+            f = next(ac)
+            key = next(k for k, v in in_flight.items() if v[4].key == f.key)
+            s, trial, k, task, _f = in_flight.pop(key)
+            rec = f.result()
+            n_new += 1
+            records[rec["key"]] = rec
+            if rec.get("error") is None:
+                store.put(rec)
+            trial.feed(k, bool(rec["held"]))
+            pump()
+            left = sum(x.remaining_estimate() for x in searches.values()) + \
+                sum(len(td_cases[i]) - 1 for i, d in enumerate(spec.directions)
+                    if ("intact", d) in searches and searches[("intact", d)].result is None) * 2
+            el = time.perf_counter() - t_start
+            verdict = "held" if rec["held"] else ("ERROR " + rec["error"] if rec.get("error") else rec["breach"])
+            say(f"  [{n_new} done, ~{left} trials to go, {el / 60:.1f} min] {rec['case']} {rec['direction_deg']:g} deg "
+                f"{rec['wind_mps']:.2f} m/s seed {rec['k'] + 1}/{spec.seeds}: {verdict} ({rec['wall_s']:.1f} s)")
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
     wall = time.perf_counter() - t_start
-    res = summarise(spec, searches, statics, records, wall, n_new, resumed)
+    if store.other_inputs:
+        say(f"  {store.other_inputs} stored run(s) were of other inputs (spec, criteria or FMU sources): run again")
+    res = summarise(spec, searches, trials, l1, worst, td_cases, statics, records, wall, n_new,
+                    resumed=store.reused, redone=store.redone, other_inputs=store.other_inputs)
     write_outputs(spec, res, records, out)
     return res
 
 
+__all__ = ["run_analysis", "check_spec_against_fmus", "level1_results", "worst_failures", "time_domain_cases",
+           "static_plant", "Store"]
