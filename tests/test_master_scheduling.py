@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from master.engine.api import Manipulator, Observer
 from master.engine.execution import Execution, SimulationError
 from master.engine.observers import CsvRecorder
-from master.system.ssd import load_ssd, write_ssd
+from master.system.ssd import load_ssd
+from master.system.ssd_writer import write_ssd
 from tests.fmus_testing import build_probe
 
 DT = 0.05  # s, base step of these tests
@@ -246,7 +247,7 @@ def test_unchanged_inputs_are_not_set_again_and_a_manipulated_input_is_restored(
     its last set value), sees the connection's value at every step as before, and an input a
     manipulator set is overwritten by the connection at the next transfer, although the
     connected value itself did not change."""
-    from master.engine.inprocess import InProcessExecution
+    from benchmarks.support.inprocess import InProcessExecution
     from master.system import build
 
     monkeypatch.setitem(build.FMU_SPECS, "probe", ("tests.fmus_testing.probe.fmu", "ProbeFmu"))
