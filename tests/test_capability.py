@@ -112,7 +112,7 @@ def test_level1_number_is_the_one_before_the_first_failure_from_below():
 def test_supply_vessel_beam_number_against_the_hand_balance():
     """At 90 deg only the four tunnels give sway: 4 x 0.9 x 200 kN = 720 kN. By hand from (L1)-(L3)
     (18 m x 6 m hull, 470 m2 side wind area): number 8 needs 1.25 x (111 + 79 + 249) = 549 kN, number 9
-    1.25 x (154 + 79 + 367) = 750 kN, so Level 1 gives 8 (the issue's independent estimate: 8)."""
+    1.25 x (154 + 79 + 367) = 750 kN, so Level 1 gives 8 (an independent estimate with the standard's formulas: 8)."""
     sv = load_spec(SPEC_DIR / "supply_vessel.toml")
     y8 = L1.loads(sv.level1.hull, 20.7, 90.0)["required"][1]  # N: the thrust to starboard against a load to port
     y9 = L1.loads(sv.level1.hull, 24.4, 90.0)["required"][1]
@@ -121,8 +121,8 @@ def test_supply_vessel_beam_number_against_the_hand_balance():
 
 
 def test_cs3_level1_within_the_independent_estimates():
-    """CS3 intact 9-11 and thruster 1 lost 8-11 at every direction (the issue's independent Level-1
-    estimates); the bow thruster's loss is worse in beam seas (the aft pair alone cannot balance a
+    """CS3 intact 9-11 and thruster 1 lost 8-11 at every direction (independent Level-1 estimates of
+    CS3 with the standard's method); the bow thruster's loss is worse in beam seas (the aft pair alone cannot balance a
     side force's moment)."""
     spec = load_spec()
     dirs = [0.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0, 270.0]

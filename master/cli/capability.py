@@ -1,10 +1,10 @@
 """``dpcosim capability [SPEC.toml] [--quick] [--out DIR] [--scheduler ADDR | --workers N] [--search S]
-[--publish PREFIX]``:
+[--publish DIR]``:
 the DP capability analysis of :mod:`master.studies.capability`: DNV-ST-0111 Level 1 and the
 time domain beside it; with no SPEC, CS3's default spec (master/capability/cs3.toml). Writes
 capability.json, capability.md, capability.png and footprints/ into DIR; a killed analysis started
-again with the same DIR resumes. ``--publish docs/capability/cs3`` also copies the three files to
-docs/capability/cs3.json, .md and .png (the published results: written by this command only)."""
+again with the same DIR resumes. ``--publish DIR`` also copies the three files there as
+``<spec name>[_quick].json``, ``.md`` and ``.png`` (the published results: written by this command only)."""
 from __future__ import annotations
 
 import sys
@@ -24,8 +24,9 @@ def add_arguments(p) -> None:
     p.add_argument("--search", choices=("from_static", "ascending"), default=None,
                    help="override the spec's search: from the Level-1 number, or the standard's from number 1 up "
                         "(the stored runs of one are reused by the other)")
-    p.add_argument("--publish", type=Path, default=None, metavar="PREFIX",
-                   help="also copy capability.json/.md/.png to PREFIX.json/.md/.png (e.g. docs/capability/cs3)")
+    p.add_argument("--publish", type=Path, default=None, metavar="DIR",
+                   help="also copy capability.json/.md/.png into DIR as <spec name>[_quick].json/.md/.png "
+                        "(the docs' published results)")
 
 
 def main(args) -> int:
@@ -49,6 +50,6 @@ def main(args) -> int:
     if any(x is not None for x in res["time_domain"]["worst"]["dp_number"]):
         print(f"  time domain worst single failure: {res['time_domain']['worst']['dp_number']}")
     if args.publish is not None:
-        paths = publish(args.out, args.publish)
+        paths = publish(args.out, args.publish / (spec.path.stem + ("_quick" if spec.quick else "")))
         print("  published " + ", ".join(str(p) for p in paths))
     return 0
