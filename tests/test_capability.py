@@ -12,7 +12,7 @@ import pytest
 from fmus.vessel_plant.model import VesselPlant
 from fmus.vessel_plant.params import default_params
 from master.studies import dnv
-from master.studies.capability import Search, Trial, load_spec
+from master.studies.capability import Search, Trial, load_spec, run_raw
 from master.studies.capability import level1 as L1
 from master.studies.capability.spec import SPEC_DIR
 
@@ -191,3 +191,29 @@ def test_trial_holds_only_if_every_run_holds_and_asks_in_order():
     g = Trial(3)
     g.feed(1, False)  # ahead: the verdict waits for run 0
     assert g.verdict is None and g.needed() == 0
+
+
+# ----------------------------------------------------------------------------- one run's scenario
+def test_a_runs_scenario_is_the_table_environment_with_its_failure_after_settling():
+    spec = load_spec()
+    r = run_raw(spec, "thruster3", 90.0, 20.7, 2)
+    plant = r["parameters"]["plant"]
+    assert plant["wind.speed"] == pytest.approx(dnv.mean_wind_1h(20.7)) and plant["wind.speed"] < 20.7  # (E1)
+    assert r["sea"]["gamma"] == 1.0 and r["sea"]["Hs"] == 5.7 and r["sea"]["direction_deg"] == 270.0
+    assert plant["drift.cy"] == pytest.approx(spec.plant_params["drift.cy"] * 8.0 / (3.0 * math.pi))
+    assert r["current"]["speed"] == pytest.approx(0.75 / math.sqrt(30.0))
+    assert r["faults"] == [[spec.failure_at, c, "thruster_failed[3]", True] for c in ("plant", "ekf", "ctrl")]
+    assert spec.failure_at > spec.settle
+    seeds = {spec.seed_of(c, d, k) for c in spec.case_names for d in spec.directions for k in range(spec.seeds)}
+    assert len(seeds) == len(spec.case_names) * len(spec.directions) * spec.seeds
+    assert r["seed"] == spec.seed_of("thruster3", 90.0, 2) != spec.seed_of("intact", 90.0, 2)
+
+
+def test_warm_start_sets_the_filters_bias_to_the_mean_load_where_the_filter_has_it():
+    spec = load_spec(overrides={"start": "warm"})
+    r = run_raw(spec, "intact", 60.0, 13.8, 0, filter_vars={"b0.n", "b0.e", "other"})
+    b = dnv.mean_load(spec.plant_params, 13.8, 60.0)
+    assert r["parameters"]["ekf"] == {"b0.n": b[0], "b0.e": b[1]}  # b0.psi: not declared, not set
+    assert r["parameters"]["plant"]["env.ramp"] == 0.0
+    assert load_spec().start == "ramp" and run_raw(load_spec(), "intact", 60.0, 13.8)["parameters"]["plant"][
+        "env.ramp"] > 0
