@@ -95,13 +95,14 @@ def level1_results(spec: Spec) -> dict[str, list[dict]]:
 
 def worst_failures(spec: Spec, l1: dict[str, list[dict]]) -> list[str | None]:
     """Per direction, the failure case with the lowest Level-1 number, then the lowest limiting
-    wind (the first in spec order among equals); None without failure cases."""
+    wind, then the lowest margin at the last condition tried (for cases that all hold to number 11:
+    the least reserve at 11); the first in spec order among equals; None without failure cases."""
     out = []
     for i in range(len(spec.directions)):
         best = None
         for case in spec.failure_cases:
             r = l1[case][i]
-            key = (r["number"], r["limit_wind_mps"])
+            key = (r["number"], r["limit_wind_mps"], r["margins"][-1] if r["margins"] else 0.0)
             if best is None or key < best[0]:
                 best = (key, case)
         out.append(best[1] if best else None)
