@@ -159,7 +159,8 @@ def test_failure_happens_after_settling_with_its_own_seeds(quick_run):
     for (case, d), s in seeds.items():
         if case != "intact":
             assert not s & seeds.get(("intact", d), set())
-    assert res["time_domain"]["failure_at_s_full"] > res["time_domain"]["settle_s_full"]
+    times = res["time_domain"]["times_s_model"]
+    assert times["failure_at"] > times["settle"] and res["time_domain"]["failure_delay_s_full"] == 60.0
 
 
 def test_resume_runs_nothing_and_redoes_broken_or_tampered_records(quick_run, tmp_path, capsys, system_dir):

@@ -112,9 +112,11 @@ def summarise(spec: Spec, searches: dict, trials: dict, l1: dict, worst: list, t
         "time_domain": {"method": "DNV-ST-0111 Level 3 style: time-domain runs of the FMUs through the master",
                         "criteria": spec.criteria.to_dict(), "seeds": spec.seeds, "verdict": VERDICT,
                         "search": spec.search, "bisection_steps": spec.bisection_steps, "start": spec.start,
-                        "spreading": spec.spreading, "settle_s_full": round(spec.settle * sq, 1),
-                        "window_s_full": round((spec.duration - spec.settle) * sq, 1),
-                        "failure_at_s_full": round(spec.failure_at * sq, 1),
+                        "spreading": spec.spreading, "settle_s_full": spec.settle_full,
+                        "window_s_full": spec.window_full, "failure_delay_s_full": spec.failure_delay_full,
+                        "transient_s_full": spec.transient_full,
+                        "times_s_model": {"settle": spec.settle, "window": spec.duration - spec.settle,
+                                          "failure_at": spec.failure_at, "transient": spec.criteria.transient_s},
                         "failures": spec.time_domain_failures, "cases": td, "worst": tdw},
         "static_plant": {"method": "static balance of the plant's own mean loads (S1), no factors: the physical bound "
                                    "of the time domain", "limit_wind_mps": {c: [None if v is None else round(v, 3)
@@ -158,14 +160,15 @@ def markdown(res: dict) -> str:
                  f"{f['name']} {f['ref']}" + (f" = {f['value']:g}" if isinstance(f.get("value"), float) else "")
                  + ("" if f["applied"] else " (not applied" + (f": {f['note']}" if f.get("note") else "") + ")")
                  for f in l1["factors"]) + ".", "",
-             f"Time domain: {td['seeds']} seed(s) per trial, {td['verdict']}; search {td['search']}; "
-             f"settling {td['settle_s_full']:g} s, window {td['window_s_full']:g} s (full scale), start "
-             f"{td['start']}; a failure case fails at {td['failure_at_s_full']:g} s; criteria footprint "
-             f"{c['radius_m_full_scale']:g} m, heading {c['heading_deg']:g} deg, mean utilisation <= "
-             f"{c['utilisation']:g}, after a failure for {c['transient_s_model_scale']:g} s (model scale) "
-             f"{c['transient_radius_m_full_scale']:g} m and {c['transient_heading_deg']:g} deg. "
-             f"{res['runs']} runs ({res['runs_new']} new, {res['runs_resumed']} stored, {res['runs_redone']} redone), "
-             f"{res['wall_s']:.0f} s wall, {res['runs_cpu_s']:.0f} s CPU in the runs.", "",
+             "Time domain: " + (f"{td['seeds']} seeds per trial" if td["seeds"] > 1 else "1 seed per trial")
+             + f", {td['verdict']}; search {td['search']}; settling {td['settle_s_full']:g} s, window "
+             f"{td['window_s_full']:g} s (full scale), start {td['start']}; a failure case's failure "
+             f"{td['failure_delay_s_full']:g} s after settling; criteria footprint {c['radius_m_full_scale']:g} m, "
+             f"heading {c['heading_deg']:g} deg, utilisation <= {c['utilisation']:g} (10-minute mean), for "
+             f"{td['transient_s_full']:g} s after a failure {c['transient_radius_m_full_scale']:g} m and "
+             f"{c['transient_heading_deg']:g} deg. {res['runs']} runs ({res['runs_new']} new, {res['runs_resumed']} "
+             f"stored, {res['runs_redone']} redone), {res['wall_s']:.0f} s wall, {res['runs_cpu_s']:.0f} s CPU in "
+             "the runs.", "",
              "Direction: environment from (deg, relative to the bow, clockwise). Each cell: DP number (limiting wind "
              "m/s, full scale, the table's 10-min mean) and, for a worst case, the failure case.", ""]
     head = ["from (deg)", "L1 intact", "L1 worst failure", "time domain intact", "time domain worst failure",

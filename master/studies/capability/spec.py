@@ -148,6 +148,10 @@ class Spec:
     failure_at: float  # s, model scale: when a failure case's failure happens
     time_domain_failures: str | list[str]
     level1: L1.Vessel
+    settle_full: float = 0.0  # s, full scale, as the spec gives them (the model-scale times are whole seconds)
+    window_full: float = 0.0
+    failure_delay_full: float = 0.0
+    transient_full: float = 0.0
     system: str | None = None
     quick: bool = False
     plant_params: dict = field(default_factory=dict)
@@ -447,7 +451,9 @@ def parse_spec(raw: dict, path: Path | str = "<capability>", quick: bool = False
     return Spec(path=path, description=desc, vessel=vessel, base_raw=r, base_path=str(base.path), scale=scale,
                 directions=dirs, settle=settle, duration=duration, bisection_steps=bis, max_number=maxn,
                 criteria=criteria, cases=cases, seed=seed, seeds=seeds, search=search, start=start,
-                spreading=spreading, failure_at=failure_at, time_domain_failures=tdf, level1=level1, system=system,
+                spreading=spreading, failure_at=failure_at, time_domain_failures=tdf, level1=level1,
+                settle_full=settle_full, window_full=dur_full, failure_delay_full=delay_full,
+                transient_full=float({**DEFAULT_CRITERIA, **raw.get("criteria", {})}["transient_full_s"]), system=system,
                 quick=quick, plant_params=plant_params, raw=raw)
 
 
