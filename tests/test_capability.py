@@ -86,16 +86,24 @@ def test_static_mean_load_equals_the_plants_own_forces(direction):
     assert np.abs(expected).max() > 1.0  # N: a real load at model scale
 
 
-def test_static_limit_is_where_the_margin_crosses_one_and_failure_lowers_it():
+def test_static_limit_is_where_the_balance_fails_and_failure_lowers_it():
     p = default_params()
     # the reflecting-wall drift (no long-wave reduction (W6)) puts CS3's limit inside the table
     p["drift.frequency_dependent"] = False
+    v = L1.plant_vessel(p)
+
+    def s(wind, d, failed=()):
+        tau = dnv.mean_load(p, wind, d)
+        return L1.margin(v, [-x for x in tau], wind, d, failed, losses=False)
+
     for d in (60.0, 90.0, 120.0):
-        v = dnv.static_limit(p, d)
-        assert 0 < v < dnv.DNV_TABLE[-1][1]
-        assert dnv.static_margin(p, v, d) >= 1.0 > dnv.static_margin(p, v + 0.1, d)
-        # a lost thruster can only shrink the attainable set
-        assert dnv.static_limit(p, d, failed=[1]) <= v + 1e-9
+        lim = L1.plant_static_limit(p, d)
+        assert 0 < lim < dnv.DNV_TABLE[-1][1]
+        assert s(lim, d) >= 1.0 > s(lim + 0.1, d)
+        assert L1.plant_static_limit(p, d, failed=[1]) <= lim + 1e-9  # a lost thruster only shrinks the set
+    # the full-scale supply vessel (1e5 N, 1e8 N.m) is solved as well conditioned as CS3
+    sv = load_spec(SPEC_DIR / "supply_vessel.toml")
+    assert 0 < L1.plant_static_limit(sv.plant_params, 90.0, [5]) <= dnv.DNV_TABLE[-1][1]
 
 
 # ----------------------------------------------------------------------------- Level 1 of the specs
@@ -118,6 +126,18 @@ def test_supply_vessel_beam_number_against_the_hand_balance():
     y9 = L1.loads(sv.level1.hull, 24.4, 90.0)["required"][1]
     assert y8 == pytest.approx(549e3, rel=0.01) and y9 == pytest.approx(750e3, rel=0.01)
     assert L1.number(sv.level1, 90.0)["number"] == 8
+
+
+def test_supply_vessel_astern_holds_to_11_by_the_hand_balance():
+    """From astern only the main propellers give surge: astern 2 x 0.9 x 0.65 x 798.7 kN = 934 kN
+    against 1.25 x (100 + 2 + 197) = 374 kN at number 11 (wind, current, drift by hand): 11, and the
+    balance's linear programme, solved at 1e5 N and 1e8 N.m, says so (no silent solver failure)."""
+    sv = load_spec(SPEC_DIR / "supply_vessel.toml")
+    x11 = L1.loads(sv.level1.hull, 32.6, 180.0)["required"][0]
+    assert x11 == pytest.approx(-374e3, rel=0.01)
+    assert L1.margin(sv.level1, L1.loads(sv.level1.hull, 32.6, 180.0)["required"], 32.6, 180.0) == \
+        pytest.approx(2 * 0.9 * 0.65 * 798.72e3 / 374.05e3, rel=0.01)
+    assert L1.number(sv.level1, 180.0)["number"] == 11
 
 
 def test_cs3_level1_within_the_independent_estimates():

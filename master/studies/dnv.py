@@ -55,16 +55,14 @@ mean load tau_env at heading psi = 0,
               + tau_current (model.py (P1) at nu = 0: -D nu_r - D_nl(nu_r) nu_r - C_A(nu_r) nu_r,
                 nu_r = -nu_c)                                                         (S1)
 
-from the plant's own force models, held if the working thrusters can produce -tau_env (the
-attainable-set margin s of master.studies.metrics.attainable_margin (R6) is >= 1). The
+from the plant's own force models, held if the working thrusters can produce -tau_env without
+losses (master.studies.capability.level1.plant_static_limit, the same balance as Level 1's). The
 standard's own Level 1 (its load formulas, the 1.25 allowance, the thrust losses) is
 :mod:`master.studies.capability.level1`.
 """
 from __future__ import annotations
 
 import math
-from typing import Sequence
-
 #: DNV-ST-0111 Table 2-1 ([A], [B]): (number, wind m/s (10-min mean at 10 m, upper limit of the
 #: Beaufort band), Hs m, Tp s, current m/s), FULL scale
 DNV_TABLE: list[tuple[int, float, float, float, float]] = [
@@ -192,35 +190,5 @@ def thrusters_of(plant_params: dict) -> list[tuple]:
     return [(t.x, t.y, t.f_max, bool(t.azimuth), t.alpha0) for t in vp.thrusters]
 
 
-def static_margin(plant_params: dict, wind: float, direction_from_deg: float, failed: Sequence[int] = (),
-                  spreading: bool = True) -> float:
-    """Attainable margin s (R6) of the working thrusters against -tau_env (S1)."""
-    from master.studies.metrics import attainable_margin
-
-    tau = mean_load(plant_params, wind, direction_from_deg, spreading)
-    if not any(tau):
-        return math.inf
-    return attainable_margin(thrusters_of(plant_params), [-x for x in tau], failed)
-
-
-def static_limit(plant_params: dict, direction_from_deg: float, failed: Sequence[int] = (),
-                 tol: float = 0.05, spreading: bool = True) -> float:
-    """Largest wind speed (m/s, full scale, on the table's scale) at which the static
-    balance (S1) holds (s >= 1), by bisection to ``tol`` m/s; the table's top speed if it
-    holds there."""
-    top = DNV_TABLE[-1][1]
-    if static_margin(plant_params, top, direction_from_deg, failed, spreading) >= 1.0:
-        return top
-    lo, hi = 0.0, top
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if static_margin(plant_params, mid, direction_from_deg, failed, spreading) >= 1.0:
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
 __all__ = ["DNV_TABLE", "JONSWAP_GAMMA", "TP_OVER_TZ", "SPREAD_FORCE", "SPREAD_MOMENT", "MAX_NUMBER", "wind_of",
-           "number_of", "environment", "mean_wind_1h", "sea_parameters", "mean_load", "thrusters_of",
-           "static_margin", "static_limit"]
+           "number_of", "environment", "mean_wind_1h", "sea_parameters", "mean_load", "thrusters_of"]

@@ -129,7 +129,7 @@ def static_plant(spec: Spec, td_cases: list[list[str]]) -> dict[str, list[float 
     out: dict[str, list[float | None]] = {c: [None] * len(spec.directions) for c in spec.case_names}
     for i, d in enumerate(spec.directions):
         for c in td_cases[i]:
-            out[c][i] = dnv.static_limit(spec.plant_params, d, spec.failed_thrusters(c), spreading=spec.spreading)
+            out[c][i] = L1.plant_static_limit(spec.plant_params, d, spec.failed_thrusters(c), spec.spreading)
     return out
 
 

@@ -248,8 +248,12 @@ def ventilation_factor(t: Thruster, h: Hull, hs: float, tp: float, direction_deg
     return float(ndtr(kv1 * 2.0 * xi / t.diameter - kv2 * sigma))
 
 
-def effective_thrust(t: Thruster, h: Hull, wind: float, direction_deg: float) -> tuple[float, float]:
-    """(ahead N, astern N) effective thrust [3.9.1]: nominal x beta_misc x beta_vent."""
+def effective_thrust(t: Thruster, h: Hull | None, wind: float, direction_deg: float,
+                     losses: bool = True) -> tuple[float, float]:
+    """(ahead N, astern N) effective thrust [3.9.1]: nominal x beta_misc x beta_vent; with
+    ``losses`` false the nominal thrust itself (the plant's own balance, which has no losses)."""
+    if not losses:
+        return t.t_ahead, t.t_astern
     env = dnv.environment(wind)
     out = []
     for t_nom in (t.t_ahead, t.t_astern):
@@ -258,10 +262,13 @@ def effective_thrust(t: Thruster, h: Hull, wind: float, direction_deg: float) ->
 
 
 def margin(v: Vessel, tau_req: Sequence[float], wind: float, direction_deg: float,
-           failed: Sequence[int] = ()) -> float:
+           failed: Sequence[int] = (), losses: bool = True) -> float:
     """The largest s >= 0 with s tau_req attainable by the working thrusters within their
-    effective thrust and the power groups (the balance of the module docstring); inf for a zero
-    load, 0.0 if no multiple of tau_req but 0 is attainable."""
+    effective thrust (the nominal one without ``losses``) and the power groups (the balance of the
+    module docstring); inf for a zero load, 0.0 if no multiple of tau_req but 0 is attainable.
+    The programme is solved in units of the largest thrust F and the largest thruster arm L
+    (forces / F, moments / (F L)), so that a full-scale vessel's 1e5 N and 1e8 N.m stay well
+    conditioned."""
     from scipy.optimize import linprog
 
     tau = np.asarray(tau_req, float)
@@ -269,23 +276,29 @@ def margin(v: Vessel, tau_req: Sequence[float], wind: float, direction_deg: floa
         return math.inf
     failed = {int(i) for i in failed}
     work = [(i, t) for i, t in enumerate(v.thrusters, 1) if i not in failed]
+    if not work:
+        return 0.0
+    f_ref = max(max(t.t_ahead, t.t_astern) for _, t in work) or 1.0
+    l_ref = max([abs(t.x) for _, t in work] + [abs(t.y) for _, t in work] + [1e-9]) or 1.0
+    tau_s = np.array([tau[0] / f_ref, tau[1] / f_ref, tau[2] / (f_ref * l_ref)])
     power = bool(v.power) and any(t.power_kw for _, t in work)
-    # variables: per azimuth (fx, fy), per fixed thruster f; with power, per thruster r then p; last s
+    # variables (in units of f_ref): per azimuth (fx, fy), per fixed thruster f; with power, per thruster r
+    # then p; last s
     cols: list[np.ndarray] = []
     blocks = []
     nv = 0
     for i, t in work:
-        ahead, astern = effective_thrust(t, v.hull, wind, direction_deg)
+        ahead, astern = effective_thrust(t, v.hull, wind, direction_deg, losses)
+        x, y = t.x / l_ref, t.y / l_ref
         if t.kind == "azimuth":
-            cols += [np.array([1.0, 0.0, -t.y]), np.array([0.0, 1.0, t.x])]
-            blocks.append((t, nv, 2, ahead, astern))
+            cols += [np.array([1.0, 0.0, -y]), np.array([0.0, 1.0, x])]
+            blocks.append((t, nv, 2, ahead / f_ref, astern / f_ref))
             nv += 2
         else:
-            c, s = math.cos(t.alpha0), math.sin(t.alpha0)
-            cols.append(np.array([c, s, t.x * s - t.y * c]))
-            blocks.append((t, nv, 1, ahead, astern))
+            c, s_ = math.cos(t.alpha0), math.sin(t.alpha0)
+            cols.append(np.array([c, s_, x * s_ - y * c]))
+            blocks.append((t, nv, 1, ahead / f_ref, astern / f_ref))
             nv += 1
-    n_f = nv
     if power:
         r0, p0 = nv, nv + len(blocks)
         nv += 2 * len(blocks)
@@ -305,26 +318,27 @@ def margin(v: Vessel, tau_req: Sequence[float], wind: float, direction_deg: floa
         else:
             bounds[j] = (-astern, ahead)
         if power:
-            # r >= |f| / (beta T_nom): thrust before losses over nominal, the polygon's faces over cos(pi/n)
-            beta_ahead = ahead / t.t_ahead if t.t_ahead > 0 else 1.0
-            beta_astern = astern / t.t_astern if t.t_astern > 0 else 1.0
+            # r >= |f| / (beta T_nom): the thrust before losses over the nominal; the polygon's faces over cos(pi/n)
+            n_ahead, n_astern = t.t_ahead / f_ref, t.t_astern / f_ref
+            beta_ahead = ahead / n_ahead if n_ahead > 0 else 1.0
+            beta_astern = astern / n_astern if n_astern > 0 else 1.0
             if width == 2:
                 for th in ang:
                     row = np.zeros(nv)
-                    row[j], row[j + 1] = math.cos(th) / (beta_ahead * t.t_ahead * inscribed), \
-                        math.sin(th) / (beta_ahead * t.t_ahead * inscribed)
+                    row[j] = math.cos(th) / (beta_ahead * n_ahead * inscribed)
+                    row[j + 1] = math.sin(th) / (beta_ahead * n_ahead * inscribed)
                     row[r0 + k] = -1.0
                     a_ub.append(row)
                     b_ub.append(0.0)
             else:
-                for sign, tn, be in ((1.0, t.t_ahead, beta_ahead), (-1.0, t.t_astern, beta_astern)):
+                for sign, tn, be in ((1.0, n_ahead, beta_ahead), (-1.0, n_astern, beta_astern)):
                     if tn > 0:
                         row = np.zeros(nv)
                         row[j], row[r0 + k] = sign / (be * tn), -1.0
                         a_ub.append(row)
                         b_ub.append(0.0)
             bounds[r0 + k] = (0.0, 1.0)
-            for a in np.arange(0.0, 1.0, POWER_CHORD):  # p >= chord of r^1.5 on [a, a + step]
+            for a in np.arange(0.0, 1.0, POWER_CHORD):  # p >= the chord of r^1.5 on [a, a + step]
                 b_ = a + POWER_CHORD
                 slope = (b_**1.5 - a**1.5) / POWER_CHORD
                 row = np.zeros(nv)
@@ -337,24 +351,54 @@ def margin(v: Vessel, tau_req: Sequence[float], wind: float, direction_deg: floa
             row = np.zeros(nv)
             for k, (t, *_r) in enumerate(blocks):
                 if t.power_group == g and t.power_kw:
-                    row[p0 + k] = t.power_kw
+                    row[p0 + k] = t.power_kw / avail
             if np.any(row):
                 a_ub.append(row)
-                b_ub.append((1.0 - POWER_RESERVE) * avail)
+                b_ub.append(1.0 - POWER_RESERVE)
     bounds[ns] = (0.0, 1e6)
     a_eq = np.zeros((3, nv))
     for j, c in enumerate(cols):
         a_eq[:, j] = c
-    a_eq[:, ns] = -tau
-    if n_f == 0:
-        return 0.0
+    a_eq[:, ns] = -tau_s
     cost = np.zeros(nv)
     cost[ns] = -1.0
     res = linprog(cost, A_ub=np.array(a_ub) if a_ub else None, b_ub=np.array(b_ub) if b_ub else None,
                   A_eq=a_eq, b_eq=np.zeros(3), bounds=bounds, method="highs")
-    if res.status != 0:
-        return 0.0
+    if res.status != 0:  # s = 0 is always feasible: any other outcome is the solver's, and is said
+        raise RuntimeError(f"Level-1 balance: linprog failed ({res.message}) for tau_req = {tuple(tau)}")
     return float(res.x[ns])
+
+
+def plant_vessel(plant_params: dict) -> Vessel:
+    """The plant's own thrusters (model scale, no losses, reversible at f_max) as a Level-1 vessel,
+    for the static balance of the plant's loads (master.studies.dnv (S1)); its hull is not used."""
+    thr = tuple(Thruster(x=x, y=y, kind="azimuth" if az else "tunnel", t_ahead=f, t_astern=f, alpha0=a0)
+                for x, y, f, az, a0 in dnv.thrusters_of(plant_params))
+    return Vessel(hull=None, thrusters=thr)  # type: ignore[arg-type]
+
+
+def plant_static_limit(plant_params: dict, direction_deg: float, failed: Sequence[int] = (),
+                       spreading: bool = True, tol: float = 0.05) -> float:
+    """The largest wind speed (m/s, full scale, on the table's scale) at which the working plant
+    thrusters balance the plant's own mean load (S1) without factors or losses, by bisection to
+    ``tol``; the table's top speed if they do there. The physical bound of the time domain."""
+    v = plant_vessel(plant_params)
+
+    def ok(w: float) -> bool:
+        tau = dnv.mean_load(plant_params, w, direction_deg, spreading)
+        return margin(v, [-x for x in tau], w, direction_deg, failed, losses=False) >= 1.0
+
+    top = dnv.DNV_TABLE[-1][1]
+    if ok(top):
+        return top
+    lo, hi = 0.0, top
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def held(v: Vessel, wind: float, direction_deg: float, failed: Sequence[int] = ()) -> tuple[bool, float]:
@@ -406,5 +450,5 @@ def notation(level: int, s: dict) -> str:
 
 
 __all__ = ["Hull", "Thruster", "Vessel", "wind_load", "current_load", "wave_drift_load", "loads",
-           "ventilation_factor", "effective_thrust", "margin", "held", "number", "summary_numbers", "notation",
+           "ventilation_factor", "effective_thrust", "margin", "plant_vessel", "plant_static_limit", "held", "number", "summary_numbers", "notation",
            "DYNAMIC_FACTOR", "BETA_MISC", "POWER_RESERVE", "ETA2_REVERSED"]
