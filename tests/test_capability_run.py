@@ -187,3 +187,25 @@ def test_resume_runs_nothing_and_redoes_broken_or_tampered_records(quick_run, tm
     assert after["runs_new"] == 3 and after["runs_redone"] == 3
     assert after["time_domain"]["cases"] == before["time_domain"]["cases"]
     assert not json.loads(flipped.read_text())["held"]
+
+
+# ----------------------------------------------------------------------------- published results
+def test_published_results_are_what_their_json_says_and_level1_is_current():
+    """docs/capability/*.md are capability.md of the JSON beside them (both written by --publish), the
+    spec has not changed since they were made, and their Level 1 is what the code gives today."""
+    from master.studies.capability import load_spec
+    from master.studies.capability.execute import level1_results
+    from master.studies.capability.spec import SPEC_DIR
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "capability"
+    pubs = sorted(docs.glob("*.json"))
+    assert pubs, "no published results in docs/capability"
+    for p in pubs:
+        res = json.loads(p.read_text())
+        assert p.with_suffix(".md").read_text() == markdown(res), f"{p.with_suffix('.md')} is not its JSON's table"
+        assert p.with_suffix(".png").stat().st_size > 0
+        spec = load_spec(SPEC_DIR / res["spec"], quick=res["quick"])
+        assert res["spec_fingerprint"] == spec.fingerprint(), f"{p}: the spec changed since: publish it again"
+        l1 = level1_results(spec)
+        for case, rows in l1.items():
+            assert [r["number"] for r in rows] == res["level1"]["cases"][case]["dp_number"], (p, case)
