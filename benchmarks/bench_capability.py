@@ -85,6 +85,7 @@ def scaling(directions, window, seeds, repeat: int, fmus: Path) -> int:
     from master.studies.capability import run_analysis
 
     exe = Path(sys.executable).with_name("dask")
+    _spec(directions, window, seeds)  # a bad --window or --seeds is refused before any scheduler starts
     walls: dict[int, list[float]] = {1: [], 2: []}
     for rep in range(repeat):
         for n in (1, 2):
