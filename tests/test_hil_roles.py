@@ -79,9 +79,11 @@ def pynmea2_time(m):
 
 
 def test_cli_rejects_bad_values_by_name(capsys):
-    args = _args(["plant", "--listen", "127.0.0.1:1", "--peer", "127.0.0.1:2", "--rtf", "0"])
-    assert cmd.main(args) == 2
-    assert "--rtf" in capsys.readouterr().err
+    from master.cli import main
+
+    assert main(["hil", "plant", "--listen", "127.0.0.1:1", "--peer", "127.0.0.1:2", "--rtf", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "--rtf" in err and len(err.strip().splitlines()) == 1
     with pytest.raises(SystemExit):
         _args(["plant", "--listen", "x", "--peer", "y", "--datum", "95,10"])
     with pytest.raises(SystemExit):

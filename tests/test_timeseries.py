@@ -80,16 +80,16 @@ def test_torn_last_line_dropped_other_damage_refused(tmp_path):
     p.write_text("time,a,b\n")
     assert {k: v.size for k, v in read_timeseries(p).items()} == {"time": 0, "a": 0, "b": 0}
     p.write_text("time,a,b\n0.0,1,2\n0.1,3\n0.2,5,6\n")
-    with pytest.raises(ValueError, match=r"ts.csv: line 3: 2 fields, header has 3"):
+    with pytest.raises(ValueError, match=r"ts.csv: line 3: 2 fields, the header has 3"):
         read_timeseries(p)
     p.write_text("time,a,b\n0.0,1,2\n0.1,x,4\n")
     with pytest.raises(ValueError, match="ts.csv: line 3"):
         read_timeseries(p)
     p.write_text("time,a,b\n0.0,1,2\n")
-    with pytest.raises(ValueError, match="no column 'c'"):
+    with pytest.raises(ValueError, match=r"ts.csv: c: no such column"):
         read_timeseries(p, ["c"])
     p.write_text("")
-    with pytest.raises(ValueError, match="empty file"):
+    with pytest.raises(ValueError, match=r"file: empty \(no header\)"):
         read_timeseries(p)
 
 

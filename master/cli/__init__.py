@@ -32,20 +32,35 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with the commands' rule for bad input: one line on stderr naming the option and
+    what is wrong, exit status 2 (argparse's own prints the usage too)."""
+
+    def error(self, message: str):
+        print(f"{self.prog}: {' '.join(message.split())}", file=sys.stderr)
+        self.exit(2)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    parser = argparse.ArgumentParser(prog="dpcosim", description="Dynamic positioning co-simulation (DTVSC + MR-EKF, CyberShip III)")
+    parser = Parser(prog="dpcosim", description="Dynamic positioning co-simulation (DTVSC + MR-EKF, CyberShip III)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (_, help_) in COMMANDS.items():
         sub.add_parser(name, help=help_, add_help=False)
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+    if not argv or argv[0] in ("-h", "--help"):
         parser.print_help()
-        return 0 if not argv or argv[0] in ("-h", "--help") else 2
+        return 0
+    if argv[0] not in COMMANDS:
+        print(f"dpcosim: no command {argv[0]!r}; commands: {', '.join(COMMANDS)} (dpcosim --help)", file=sys.stderr)
+        return 2
     name = argv[0]
     mod = importlib.import_module(COMMANDS[name][0])
-    p = argparse.ArgumentParser(prog=f"dpcosim {name}", description=COMMANDS[name][1])
+    p = Parser(prog=f"dpcosim {name}", description=COMMANDS[name][1])
     mod.add_arguments(p)
-    args = p.parse_args(argv[1:])
+    try:
+        args = p.parse_args(argv[1:])
+    except SystemExit as e:  # --help (0) or a bad option (2, its one line printed)
+        return int(e.code or 0)
     return _run_stoppable(name, mod.main, args)
 
 
@@ -56,7 +71,8 @@ def _run_stoppable(name: str, main, args) -> int:
     ``master.engine.execution.Stopped``); outside one (loading, plotting) it
     stops at once. SIGTERM is raised as the same exception, so both signals end
     the same way. A :class:`master.system.spec.SpecError` (bad input, found by any
-    reader) ends it with its one line on stderr and exit status 2."""
+    reader), or an FMU refusing the parameters it was given before the first step, ends it
+    with one line on stderr and exit status 2."""
     import signal
 
     def _term(signum, frame):
@@ -70,6 +86,7 @@ def _run_stoppable(name: str, main, args) -> int:
             old = signal.signal(signal.SIGTERM, _term)
     except ValueError:  # not the main thread (embedded use): leave signals alone
         pass
+    from master.engine.fmi_slave import SimulationError
     from master.system.spec import EXIT_BAD_INPUT, SpecError
 
     try:
@@ -77,11 +94,19 @@ def _run_stoppable(name: str, main, args) -> int:
     except SpecError as e:  # bad input, wherever a command found it: one line, never a traceback
         print(f"dpcosim {name}: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except SimulationError as e:
+        if e.phase != "initialization":
+            raise
+        # an FMU refused the parameters it was given (its log names them): bad input too
+        print(f"dpcosim {name}: {e.one_line()}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt as e:
         signum = int(getattr(e, "signum", signal.SIGINT))
         what = f"stopped by {signal.Signals(signum).name}"
         if getattr(e, "time", None) is not None:  # between two ticks of a simulation
             what += f" at t = {e.time:g} s; what was recorded up to then is complete"
+        if getattr(e, "detail", None):  # what the command kept (e.g. a campaign's finished scenarios)
+            what += f"; {e.detail}"
         print(f"dpcosim {name}: {what}", file=sys.stderr)
         return 128 + signum
     finally:

@@ -28,10 +28,10 @@ import argparse
 import datetime as _dt
 import json
 import logging
-import math
 import sys
 from pathlib import Path
 
+from master.cli.options import integer, number, positive, positive_seconds, priority
 from master.hil.bridges import (
     DpCommandBridge,
     DpSensorBridge,
@@ -55,15 +55,24 @@ from master.hil.roles import (
     write_role_ssd,
 )
 from master.hil.udp import UdpEndpoint, parse_address
+from master.system.spec import SpecError
 
 
-def _priority(text):
-    if text is None or text == "fifo":
-        return text
+def _address(text: str) -> str:
+    """HOST:PORT (or PORT), the host resolved now: a bad one is refused before anything loads."""
     try:
-        return int(text)
-    except ValueError:
-        raise ValueError(f"--priority {text!r}: 'fifo' or an integer nice value") from None
+        parse_address(text, resolve=True)
+    except SpecError as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: {e.reason}") from None
+    return text
+
+
+def _silence(text: str) -> str:
+    try:
+        parse_silence(text)
+    except SpecError as e:
+        raise argparse.ArgumentTypeError(f"{e.key!r}: {e.reason}") from None
+    return text
 
 
 def _impairment(args, prefix: str) -> Impairment | None:
@@ -94,7 +103,10 @@ def run_role(args) -> dict:
     epoch = _dt.datetime.fromisoformat(args.epoch) if args.epoch else EPOCH_DEFAULT
     if epoch.tzinfo is None:
         epoch = epoch.replace(tzinfo=_dt.timezone.utc)
-    ep = UdpEndpoint(parse_address(args.listen), parse_address(args.peer))
+    try:
+        ep = UdpEndpoint(parse_address(args.listen), parse_address(args.peer))
+    except SpecError as e:
+        raise SpecError("--listen", args.listen, e.reason) from None
     imp = _impairment(args, "impair")
     n = args.n_thrusters
     phase = args.phase
@@ -103,7 +115,7 @@ def run_role(args) -> dict:
         clock = None  # arrivals are timed by the sim time itself
     else:
         pacer = SyncPacer(None if args.no_barrier else ep, args.barrier_timeout, phase=phase, rtf=args.rtf,
-                          base_step=ex.base_step, start_at=args.start_at, priority=_priority(args.priority))
+                          base_step=ex.base_step, start_at=args.start_at, priority=args.priority)
         clock = pacer.sim_now  # arrival times for the staleness checks (see bridges)
     if role == "plant":
         sensor = PlantSensorBridge(ep, n_thrusters=n, datum=datum, epoch=epoch, rmc_too=not args.no_rmc,
@@ -163,47 +175,54 @@ def _datum(text: str) -> tuple[float, float]:
     try:
         lat, lon = (float(x) for x in text.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--datum {text!r}: expected LAT,LON in degrees") from None
-    Datum(lat, lon)
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LAT,LON in degrees") from None
+    try:
+        Datum(lat, lon)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: {e}") from None
     return lat, lon
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("role", choices=sorted(ROLE_COMPONENTS), help="plant: the vessel FMU; dp: filter + controller")
     p.add_argument("--scenario", default="case1", help="case1|case2|case3|PATH.toml (default case1)")
-    p.add_argument("--stop-time", type=float, default=None, help="s, default: the scenario's duration")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--stop-time", type=positive_seconds, default=None, help="s, default: the scenario's duration")
+    p.add_argument("--seed", type=integer(0, 2**31 - 1), default=None)
     p.add_argument("--interpretation", choices=("froude", "unscaled"), default=None)
     p.add_argument("--controller", default="dtvsc", choices=sorted(CONTROLLERS),
                    help="dp: controller FMU (default dtvsc; pid = dp_pid, same interface)")
     p.add_argument("--fmus", default="build/fmus", help="FMU folder (built there if missing)")
     p.add_argument("--no-build", action="store_true", help="use the FMUs in --fmus as they are (no rebuild)")
     p.add_argument("--out", default=None, help="output folder (default out/hil)")
-    p.add_argument("--listen", required=True, help="HOST:PORT to receive on (commands | NMEA), e.g. 127.0.0.1:47001")
-    p.add_argument("--peer", required=True, help="HOST:PORT of the other role")
-    p.add_argument("--rtf", type=float, default=1.0, help="real-time factor (sim s per wall s), default 1")
-    p.add_argument("--priority", default=None,
+    p.add_argument("--listen", required=True, type=_address,
+                   help="HOST:PORT to receive on (commands | NMEA), e.g. 127.0.0.1:47001")
+    p.add_argument("--peer", required=True, type=_address, help="HOST:PORT of the other role")
+    p.add_argument("--rtf", type=positive, default=1.0, help="real-time factor (sim s per wall s), default 1")
+    p.add_argument("--priority", default=None, type=priority,
                    help="scheduling: 'fifo' (SCHED_FIFO, needs root/CAP_SYS_NICE) or a nice value like -10")
-    p.add_argument("--start-at", type=float, default=None, help="UNIX time to start at (after the barrier)")
-    p.add_argument("--phase", type=float, default=0.0,
+    p.add_argument("--start-at", type=number(0.0, unit="s"), default=None,
+                   help="UNIX time to start at (after the barrier)")
+    p.add_argument("--phase", type=number(0.0, unit="s"), default=0.0,
                    help="s (sim) this role runs behind the agreed start (default 0)")
     p.add_argument("--no-barrier", action="store_true", help="do not wait for the peer before starting")
     p.add_argument("--lockstep", action="store_true",
                    help="a barrier per tick in simulated time instead of the wall clock: both roles must use it; "
                         "the run is then exactly the in-process one at a perfect real time, on any machine "
                         "(--rtf, --phase, --start-at, --priority, --no-barrier do not apply)")
-    p.add_argument("--tick-timeout", type=float, default=60.0,
+    p.add_argument("--tick-timeout", type=positive_seconds, default=60.0,
                    help="with --lockstep: s of wall time to wait for one tick of the peer (default 60)")
-    p.add_argument("--barrier-timeout", type=float, default=120.0, help="s to wait for the peer (default 120)")
-    p.add_argument("--timeout", type=float, default=1.0,
+    p.add_argument("--barrier-timeout", type=positive_seconds, default=120.0,
+                   help="s to wait for the peer (default 120)")
+    p.add_argument("--timeout", type=positive_seconds, default=1.0,
                    help="plant: s (sim) without a valid command before the safe state (default 1.0)")
     p.add_argument("--apply-commands", default="at-timestamp", choices=PlantCommandBridge.APPLY,
                    help="plant: apply a command at its timestamp (default; needs the start barrier) or on arrival")
-    p.add_argument("--max-age", type=float, default=0.5, help="s (sim) of excess delay making a message stale")
-    p.add_argument("--max-skew", type=float, default=0.5,
+    p.add_argument("--max-age", type=positive_seconds, default=0.5,
+                   help="s (sim) of excess delay making a message stale")
+    p.add_argument("--max-skew", type=positive_seconds, default=0.5,
                    help="s (sim) a message's timestamp may be ahead of this role's clock (clock offset); "
                         "later ones are refused as 'future' (default 0.5)")
-    p.add_argument("--n-thrusters", type=int, default=3)
+    p.add_argument("--n-thrusters", type=integer(1, 6), default=3)
     p.add_argument("--datum", type=_datum, default=(63.44, 10.40), help="LAT,LON of the local frame's origin (deg)")
     p.add_argument("--epoch", default=None, help="ISO UTC time of sim time 0 in NMEA sentences (default 2026-01-01)")
     p.add_argument("--pos-talker", default="GP", choices=("GP", "GN"), help="plant: position talker ID")
@@ -217,28 +236,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="plant: decimals of degrees in HDT (default 3)")
     p.add_argument("--no-rmc", action="store_true", help="plant: send GGA only")
     g = p.add_argument_group("impairment of what this role SENDS (plant: sensor link; dp: command link)")
-    g.add_argument("--impair-loss", type=float, default=0.0, help="loss probability 0..1")
-    g.add_argument("--impair-delay", type=float, default=0.0, help="s (sim time)")
-    g.add_argument("--impair-jitter", type=float, default=0.0, help="s, uniform extra delay")
-    g.add_argument("--impair-reorder", type=float, default=0.0, help="fraction held back 0.1 s")
-    g.add_argument("--impair-silence", default="", help="windows START:END[,START:END] in s (sim time)")
-    g.add_argument("--impair-seed", type=int, default=0)
+    g.add_argument("--impair-loss", type=number(0.0, 1.0), default=0.0, help="loss probability 0..1")
+    g.add_argument("--impair-delay", type=number(0.0, unit="s"), default=0.0, help="s (sim time)")
+    g.add_argument("--impair-jitter", type=number(0.0, unit="s"), default=0.0, help="s, uniform extra delay")
+    g.add_argument("--impair-reorder", type=number(0.0, 1.0), default=0.0, help="fraction held back 0.1 s")
+    g.add_argument("--impair-silence", default="", type=_silence, help="windows START:END[,START:END] in s (sim time)")
+    g.add_argument("--impair-seed", type=integer(0), default=0)
 
 
 def main(args) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s: %(message)s",
                         stream=sys.stderr)
+    from master.engine.fmi_slave import SimulationError
+
     args.out = args.out or "out/hil"
-    if not (math.isfinite(args.rtf) and args.rtf > 0):
-        print(f"dpcosim hil: --rtf {args.rtf}: must be > 0", file=sys.stderr)
-        return 2
     if args.lockstep and args.no_barrier:
-        print("dpcosim hil: --lockstep needs the start barrier; drop --no-barrier", file=sys.stderr)
-        return 2
+        raise SpecError("--lockstep", "", "needs the start barrier; drop --no-barrier")
     try:
         s = run_role(args)
+    except (SpecError, KeyboardInterrupt):
+        raise  # bad input: one line, exit 2; a signal: the shell's status (master.cli)
+    except SimulationError as e:
+        if e.phase == "initialization":
+            raise  # an FMU refused its parameters: bad input
+        print(f"dpcosim hil {args.role}: {e.one_line()}", file=sys.stderr)
+        return 1
     except Exception as e:  # noqa: BLE001 - one clear line, the summary has the rest
-        print(f"dpcosim hil {args.role}: {type(e).__name__}: {e}", file=sys.stderr)
+        print(f"dpcosim hil {args.role}: {type(e).__name__}: {' '.join(str(e).split())}", file=sys.stderr)
         return 1
     rt = s.get("realtime") or {}
     if args.lockstep:

@@ -22,6 +22,7 @@ import shutil
 import time
 from pathlib import Path
 
+from master.cli.options import count, positive_seconds
 from master.studies.paper import CASES, _md_table, print_table, run_all, tables
 from master.system.scenario import INTERPRETATIONS, params_from_options
 
@@ -35,11 +36,11 @@ def add_arguments(p):
     p.add_argument("--interpretations", nargs="+", choices=INTERPRETATIONS, default=list(INTERPRETATIONS),
                    help="interpretations to run (default both)")
     p.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
-    p.add_argument("--stop-time", type=float, default=None, help="shorten every case (s; for quick checks)")
+    p.add_argument("--stop-time", type=positive_seconds, default=None, help="shorten every case (s; for quick checks)")
     p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs (processes)")
+    p.add_argument("--jobs", type=count, default=min(2, os.cpu_count() or 1), help="parallel runs (processes)")
     p.add_argument("--fmus", type=Path, default=None, help="folder with built FMUs, used as they are (default OUT/fmus, rebuilt when stale)")
-    p.add_argument("--seeds", type=int, default=1,
+    p.add_argument("--seeds", type=count, default=1,
                    help="also run seeds 1..N of each case (interpretation --beside) and report the ISE spread "
                         "(master/studies/seeds.py; default 1)")
     p.add_argument("--wave-model", choices=("identified", "true-peak", "both"), default="both",
@@ -51,6 +52,7 @@ def add_arguments(p):
 
 
 def main(args) -> int:
+    params_from_options(args.param)  # a malformed --param: one line, before anything runs
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     interps = list(dict.fromkeys(([args.beside] if args.beside in args.interpretations else []) + args.interpretations))

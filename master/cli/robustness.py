@@ -26,9 +26,9 @@ import os
 import sys
 from pathlib import Path
 
+from master.cli.options import count, number, positive_seconds
 from master.studies import metrics as R
 from master.studies.faults import fault_names, print_table, run_set
-from master.system.scenario import ScenarioError
 
 
 # ---------------------------------------------------------------------------
@@ -36,16 +36,17 @@ from master.system.scenario import ScenarioError
 # ---------------------------------------------------------------------------
 def add_arguments(p):
     p.add_argument("--out", type=Path, default=Path("robustness"), help="output folder (default ./robustness)")
-    p.add_argument("--seeds", type=int, default=1, help="seeds per scenario for the ISE spread (default 1)")
-    p.add_argument("--stop-time", type=float, default=None,
+    p.add_argument("--seeds", type=count, default=1, help="seeds per scenario for the ISE spread (default 1)")
+    p.add_argument("--stop-time", type=positive_seconds, default=None,
                    help="shorten every run to T s, the fault moved to T/2 (default: each scenario's duration)")
     p.add_argument("--faults", nargs="+", default=None, help=f"subset of the fault set (default all: {fault_names()})")
-    p.add_argument("--radius", type=float, default=R.DEFAULT_WATCH_RADIUS,
+    p.add_argument("--radius", type=number(0.0, lo_open=True, unit="m"), default=R.DEFAULT_WATCH_RADIUS,
                    help=f"watch-circle radius, m model scale (default {R.DEFAULT_WATCH_RADIUS:g})")
-    p.add_argument("--heading-limit", type=float, default=R.DEFAULT_HEADING_LIMIT_DEG,
+    p.add_argument("--heading-limit", type=number(0.0, 180.0, lo_open=True, unit="deg"),
+                   default=R.DEFAULT_HEADING_LIMIT_DEG,
                    help="largest heading excursion, deg, for station to count as kept (default "
                         f"{R.DEFAULT_HEADING_LIMIT_DEG:g}: the wave-model re-identification trigger; docs/ROBUSTNESS.md)")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs (processes)")
+    p.add_argument("--jobs", type=count, default=min(2, os.cpu_count() or 1), help="parallel runs (processes)")
     p.add_argument("--fmus", type=Path, default=None, help="FMU folder (default OUT/fmus)")
     p.add_argument("--reuse", action="store_true",
                    help="reuse run folders under OUT that already hold a finished run of the same scenario, seed "
@@ -57,17 +58,10 @@ def add_arguments(p):
 
 
 def main(args) -> int:
-    from master.system.ssd import SsdError
-
-    try:
-        if args.seeds < 1:
-            raise ValueError(f"--seeds {args.seeds}: must be >= 1")
-        res = run_set(args.out, names=args.faults, seeds=args.seeds, stop_time=args.stop_time, radius=args.radius,
-                      jobs=args.jobs, fmu_dir=args.fmus, plots=not args.no_plots, quiet=args.quiet,
-                      reuse=args.reuse, heading_limit=args.heading_limit)
-    except (ScenarioError, SsdError, ValueError) as e:
-        print(f"dpcosim robustness: refused: {e}", file=sys.stderr)
-        return 2
+    # a bad fault name, retiming or scenario is a SpecError: one line, exit 2 (master.cli)
+    res = run_set(args.out, names=args.faults, seeds=args.seeds, stop_time=args.stop_time, radius=args.radius,
+                  jobs=args.jobs, fmu_dir=args.fmus, plots=not args.no_plots, quiet=args.quiet,
+                  reuse=args.reuse, heading_limit=args.heading_limit)
     print_table(res)
     print(f"\nwrote {args.out / 'robustness.md'}, {args.out / 'robustness.json'} and plots/ "
           f"({res['wall_time_s']:.0f} s)")

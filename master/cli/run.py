@@ -8,22 +8,19 @@ import json
 import sys
 from pathlib import Path
 
+from master.cli.options import count, integer, positive, positive_seconds, priority
 from master.engine.execution import ALGORITHMS, SimulationError
-from master.system.scenario import (
-    INTERPRETATIONS,
-    ScenarioError,
-    load_scenario,
-    params_from_options,
-)
-from master.system.ssd import SsdError
+from master.system.scenario import INTERPRETATIONS, load_scenario, params_from_options
+from master.system.spec import SpecError
 
 
 def add_arguments(p):
     p.add_argument("scenario", help="case1 | case2 | case3 | PATH.toml")
     p.add_argument("--out", type=Path, default=None, help="run folder (default results/<scenario>)")
-    p.add_argument("--stop-time", type=float, default=None, help="simulate only up to T s (default: the scenario's duration)")
+    p.add_argument("--stop-time", type=positive_seconds, default=None,
+                   help="simulate only up to T s (default: the scenario's duration)")
     p.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel", help="co-simulation algorithm")
-    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--seed", type=integer(0, 2**31 - 1), default=None, help="override the scenario's seed")
     p.add_argument("--interpretation", choices=INTERPRETATIONS, default=None,
                    help="Table 1 sea state: froude (scaled to 1:30) or unscaled (default: the scenario's)")
     p.add_argument("--system", default=None, help="a .ssd file or a controller name (dtvsc, pid)")
@@ -35,13 +32,14 @@ def add_arguments(p):
     p.add_argument("--realtime", action="store_true",
                    help="pace the run to the wall clock (monotonic, drift-free; overruns and jitter go into "
                         "summary.json under 'realtime'); without it the run goes as fast as it can")
-    p.add_argument("--rtf", type=float, default=1.0,
+    p.add_argument("--rtf", type=positive, default=1.0,
                    help="with --realtime: simulated seconds per wall-clock second (default 1)")
-    p.add_argument("--priority", default=None, choices=["fifo", "nice"],
-                   help="with --realtime: ask for SCHED_FIFO or a lower nice value (better jitter, may be refused)")
+    p.add_argument("--priority", default=None, type=priority,
+                   help="with --realtime: 'fifo' (SCHED_FIFO) or a nice value such as -10 (better jitter, may be "
+                        "refused)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress line")
-    p.add_argument("--seeds", type=int, default=1,
+    p.add_argument("--seeds", type=count, default=1,
                    help="also run seeds s..s+N-1 and print the ISE spread (master/studies/seeds.py; default 1)")
 
 
@@ -53,7 +51,7 @@ def given_fmus_system(sc, fmu_dir: Path, system, out: Path):
     writes them beside the FMUs), that is the system (its FMUs are checked when
     it is loaded). If it does not, the paper system (with the selected
     controller) is written into the run folder ``out``, pointing at the FMUs
-    in ``fmu_dir``. A missing FMU raises FileNotFoundError naming it."""
+    in ``fmu_dir``. A missing folder, system or FMU is a :class:`SpecError` naming it."""
     from master.studies.runner import system_path
     from master.system import paper_system as paper
     from master.system.ssd import load_ssd
@@ -61,20 +59,21 @@ def given_fmus_system(sc, fmu_dir: Path, system, out: Path):
 
     fmu_dir = Path(fmu_dir)
     if not fmu_dir.is_dir():
-        raise FileNotFoundError(f"{fmu_dir} is not a folder")
+        raise SpecError("--fmus", fmu_dir, "no such folder")
     sel = system if system is not None else sc.system
     path = system_path(sc, fmu_dir, system)
     if path.is_file():
         load_ssd(path)  # SsdError naming a missing FMU or a bad connector, before anything runs
         return system
     if sel is not None and str(sel) not in paper.CONTROLLER_FMUS:
-        raise FileNotFoundError(f"system {sel}: {path} does not exist")
+        raise SpecError("--system" if system is not None else sc.path, "system" if system is None else sel,
+                        f"no such system file ({path}); give a .ssd or a controller: {sorted(paper.CONTROLLER_FMUS)}")
     comps = dict(paper.PAPER_COMPONENTS)
     comps[paper.CONTROLLER] = paper.CONTROLLER_FMUS[str(sel) if sel is not None else "dtvsc"]
     missing = [f for f in comps.values() if not (fmu_dir / f).is_file()]
     if missing:
-        raise FileNotFoundError(f"missing FMU{'s' if len(missing) > 1 else ''} {', '.join(missing)} (this folder is "
-                                f"used as it is; build with 'dpcosim build --out {fmu_dir}', or omit --fmus)")
+        raise SpecError("--fmus", fmu_dir, f"missing FMU{'s' if len(missing) > 1 else ''} {', '.join(missing)} (this "
+                        f"folder is used as it is; build with 'dpcosim build --out {fmu_dir}', or omit --fmus)")
     out.mkdir(parents=True, exist_ok=True)
     return write_ssd(out / path.name, {c: str((fmu_dir / f).resolve()) for c, f in comps.items()})
 
@@ -82,43 +81,29 @@ def given_fmus_system(sc, fmu_dir: Path, system, out: Path):
 def main(args) -> int:
     from master.studies.runner import DEFAULT_FMU_DIR, ensure_built, run_scenario
 
-    try:
-        sc = load_scenario(args.scenario)
-        sc = sc.with_overrides(parameters=params_from_options(args.param))
-    except (ScenarioError, ValueError) as e:
-        print(f"dpcosim run: scenario refused: {e}", file=sys.stderr)
-        return 2
+    # a bad input anywhere below is a SpecError: one line and exit 2 (master.cli)
+    sc = load_scenario(args.scenario).with_overrides(parameters=params_from_options(args.param))
+    if (args.rtf != 1.0 or args.priority) and not args.realtime:
+        raise SpecError("--rtf, --priority", "", "need --realtime")
     out = args.out or Path("results") / sc.name
     system = args.system
     if args.fmus is None:
         fmu_dir = ensure_built(DEFAULT_FMU_DIR, quiet=args.quiet)
     else:
         fmu_dir = args.fmus
-        try:
-            system = given_fmus_system(sc, fmu_dir, system, out)
-        except (FileNotFoundError, SsdError) as e:
-            print(f"dpcosim run: --fmus {fmu_dir}: {e}", file=sys.stderr)
-            return 2
+        system = given_fmus_system(sc, fmu_dir, system, out)
     pacer = None
     if args.realtime:
         from master.engine.realtime import RealTimePacer
 
-        try:
-            pacer = RealTimePacer(rtf=args.rtf, priority=args.priority)
-        except ValueError as e:
-            print(f"dpcosim run: --rtf refused: {e}", file=sys.stderr)
-            return 2
-    elif args.rtf != 1.0 or args.priority:
-        print("dpcosim run: --rtf and --priority need --realtime", file=sys.stderr)
-        return 2
+        pacer = RealTimePacer(rtf=args.rtf, priority=args.priority)
     try:
         s = run_scenario(sc, out, fmu_dir=fmu_dir, system=system, algorithm=args.algorithm,
                          stop_time=args.stop_time, seed=args.seed, interpretation=args.interpretation,
                          progress=not args.quiet, plots=not args.no_plots, pacer=pacer)
-    except (ScenarioError, SsdError, ValueError) as e:
-        print(f"dpcosim run: refused: {e}", file=sys.stderr)
-        return 2
     except SimulationError as e:
+        if e.phase == "initialization":
+            raise  # the FMU refused its parameters: bad input (one line, exit 2)
         print(f"dpcosim run: {e}\nwhat was recorded up to t = {e.time:g} s is in {out}", file=sys.stderr)
         return 1
     ise = s["ise"] or {}

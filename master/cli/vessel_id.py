@@ -26,11 +26,12 @@ communication step you choose.
 """
 from __future__ import annotations
 
-import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
+
+from master.cli.options import number as _number_option
+from master.system.spec import SpecError, array, boolean, number, read_toml, required, string, table, unknown_keys
 
 _CONTROLLERS = {"dtvsc": ("fmus.dtvsc.fmu", "DtvscFmu"), "pid": ("fmus.dp_pid.fmu", "DpPidFmu")}
 
@@ -38,23 +39,67 @@ _CONTROLLERS = {"dtvsc": ("fmus.dtvsc.fmu", "DtvscFmu"), "pid": ("fmus.dp_pid.fm
 def add_arguments(p) -> None:
     p.add_argument("vessel", type=Path, help="VESSEL.toml (see the module doc / docs/TOOLS.md)")
     p.add_argument("--controller", choices=sorted(_CONTROLLERS), default="dtvsc", help="controller FMU (default dtvsc)")
-    p.add_argument("--level", type=float, default=0.02,
+    p.add_argument("--level", type=_number_option(0.0, 1.0, lo_open=True), default=0.02,
                    help="manoeuvre force as a fraction of the thrusters' capacity per DOF (default 0.02)")
-    p.add_argument("--duration", type=float, default=300.0, help="length of each manoeuvre, s (default 300)")
+    p.add_argument("--duration", type=_number_option(0.0, lo_open=True, unit="s"), default=300.0,
+                   help="length of each manoeuvre, s (default 300)")
     p.add_argument("--out", type=Path, default=None, help="write the TOML here (default: print it)")
 
 
-def _thrusters(cfg):
+class VesselError(SpecError):
+    """A VESSEL.toml that cannot be used: file, key and reason."""
+
+
+def _thrusters(path, cfg):
     out = []
-    for i, t in enumerate(cfg.get("thruster", []), 1):
-        try:
-            out.append((float(t["x"]), float(t["y"]), float(t["f_max"]), bool(t.get("azimuth", True)),
-                        float(t.get("alpha0", 0.0))))
-        except KeyError as e:
-            raise ValueError(f"thruster {i}: missing key {e}") from None
-    if not out:
-        raise ValueError("no [[thruster]] tables")
+    if not cfg.get("thruster"):
+        raise VesselError(path, "thruster", "no [[thruster]] tables: one per thruster, with x, y (m) and f_max (N)")
+    for i, t in enumerate(array(path, "thruster", cfg["thruster"], error=VesselError)):
+        k = f"thruster[{i}]"
+        t = table(path, k, t, error=VesselError)
+        unknown_keys(path, f"{k}.", t, ("x", "y", "f_max", "azimuth", "alpha0", "thrust", "angle", "delivered"),
+                     error=VesselError)
+        out.append((number(path, f"{k}.x", required(path, t, "x", "m, forward positive", f"{k}.", VesselError),
+                           unit="m", error=VesselError),
+                    number(path, f"{k}.y", required(path, t, "y", "m, starboard positive", f"{k}.", VesselError),
+                           unit="m", error=VesselError),
+                    number(path, f"{k}.f_max", required(path, t, "f_max", "N", f"{k}.", VesselError), 0.0,
+                           lo_open=True, unit="N", error=VesselError),
+                    boolean(path, f"{k}.azimuth", t.get("azimuth", True), error=VesselError),
+                    number(path, f"{k}.alpha0", t.get("alpha0", 0.0), unit="rad", error=VesselError)))
     return out
+
+
+_TOP = ("length", "fmu", "position", "main_dimensions", "start_values", "thruster")
+
+
+def _read(path: Path):
+    """The vessel file checked: (length m, thrusters, cfg)."""
+    cfg = read_toml(path, VesselError)
+    unknown_keys(path, "", cfg, _TOP, error=VesselError)
+    L = number(path, "length", required(path, cfg, "length", "m, length between perpendiculars", error=VesselError),
+               0.0, lo_open=True, unit="m", error=VesselError)
+    th = _thrusters(path, cfg)
+    if "fmu" in cfg:
+        string(path, "fmu", cfg["fmu"], error=VesselError)
+        pos = array(path, "position", required(path, cfg, "position", "the FMU's n, e, psi outputs", error=VesselError),
+                    min_len=3, error=VesselError)
+        for i, v in enumerate(pos):
+            string(path, f"position[{i}]", v, error=VesselError)
+        for i, t in enumerate(cfg["thruster"]):
+            string(path, f"thruster[{i}].thrust", required(path, t, "thrust", "the FMU's thrust input", f"thruster[{i}].",
+                                                           VesselError), error=VesselError)
+        table(path, "start_values", cfg.get("start_values", {}), error=VesselError)
+        if not (path.parent / cfg["fmu"]).is_file():
+            raise VesselError(path, "fmu", f"no such file {path.parent / cfg['fmu']}")
+    elif "main_dimensions" in cfg:
+        md = table(path, "main_dimensions", cfg["main_dimensions"], error=VesselError)
+        for k, what in (("B", "m, beam"), ("T", "m, draught"), ("Cb", "block coefficient")):
+            number(path, f"main_dimensions.{k}", required(path, md, k, what, "main_dimensions.", VesselError), 0.0,
+                   lo_open=True, error=VesselError)
+    else:
+        raise VesselError(path, "fmu", "give either 'fmu' (with 'position') or 'main_dimensions'")
+    return L, th, cfg
 
 
 def main(args) -> int:
@@ -62,10 +107,8 @@ def main(args) -> int:
 
     from master.studies import vessel_id as V
 
+    L, th, cfg = _read(args.vessel)  # a bad file: one line naming the key, exit 2 (master.cli)
     try:
-        cfg = tomllib.loads(args.vessel.read_text())
-        L = float(cfg["length"])
-        th = _thrusters(cfg)
         if "fmu" in cfg:
             tt = cfg["thruster"]
             iface = V.VesselInterface(
@@ -77,15 +120,13 @@ def main(args) -> int:
             how = (f"identified from {cfg['fmu']} (level {args.level:g}, {args.duration:g} s per DOF); "
                    f"speeds reached {np.array2string(r.speed, precision=4)}; rms equation error / |tau| "
                    f"{np.array2string(r.fit_rms, precision=3)}")
-        elif "main_dimensions" in cfg:
+        else:
             md = cfg["main_dimensions"]
             m, M, D = V.from_main_dimensions(L, float(md["B"]), float(md["T"]), float(md["Cb"]))
             how = f"from main dimensions (displacement {m:.4g} kg, Fossen supply vessel Bis model)"
-        else:
-            raise ValueError("give either 'fmu' (with 'position') or 'main_dimensions'")
-    except (OSError, KeyError, ValueError, RuntimeError, tomllib.TOMLDecodeError) as e:
-        print(f"dpcosim vessel-id: {args.vessel}: {type(e).__name__}: {e}", file=sys.stderr)
-        return 2
+    except (KeyError, ValueError, RuntimeError) as e:  # what the FMU or the identification refused
+        raise VesselError(args.vessel, "fmu" if "fmu" in cfg else "main_dimensions",
+                          f"{type(e).__name__}: {e}") from None
     from fmus.mr_ekf.fmu import MrEkfFmu
 
     mod, cls = _CONTROLLERS[args.controller]

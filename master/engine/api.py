@@ -43,8 +43,8 @@ class Observer:
         the state at time t = tick * base_step."""
 
     def stop(self, sim: SimAccess, t: float, error: BaseException | None) -> None:
-        """Called once at the end, also when the run failed (then with the
-        error), so recorders can flush what they have."""
+        """Called once at the end of a run whose ``start`` was called, also when the run
+        failed (then with the error), so recorders can flush what they have."""
 
 
 class Manipulator:

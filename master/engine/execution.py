@@ -40,8 +40,8 @@ overrides) and input start values, exitInitializationMode, read outputs.
 
 Failure: any FMI status worse than Warning stops the run with
 :class:`SimulationError` (component, simulation time, the FMU's log
-messages). Observers get ``stop(sim, t, error)`` first, so recorders flush
-what they have; the partial :class:`RunResult` is ``error.result``.
+messages). Observers that were started get ``stop(sim, t, error)`` first, so
+recorders flush what they have; the partial :class:`RunResult` is ``error.result``.
 """
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ from master.engine.fmi_slave import (
 )
 from master.engine.signals import Stopped, defer_signals
 from master.system.mapping import DELAY_PARAMETER, DELAY_PREDICT, communication_steps, master_parameters
-from master.system.ssd import SystemDescription, load_ssd
+from master.system.ssd import SsdError, SystemDescription, load_ssd
 from master.system.ticks import as_fraction, base_step_of, ticks_of
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -385,9 +385,13 @@ class Execution:
         for c in self.order:
             comp = comps[c]
             p = comp.path.resolve()
-            if p not in unz:
-                unz[p] = extract(str(p), unzipdir=str(Path(self._tmp) / f"{len(unz)}_{p.stem}"))
-            self._slaves[c] = FmiSlave(c, comp, unz[p], self.ticks_per_step[c], self.step_sizes[c])
+            try:
+                if p not in unz:
+                    unz[p] = extract(str(p), unzipdir=str(Path(self._tmp) / f"{len(unz)}_{p.stem}"))
+                self._slaves[c] = FmiSlave(c, comp, unz[p], self.ticks_per_step[c], self.step_sizes[c])
+            except Exception as e:  # noqa: BLE001 - a damaged archive or a binary that does not load
+                raise SsdError(self.system.path, f"Component '{c}'",
+                               f"FMU '{comp.source}' cannot be loaded: {type(e).__name__}: {e}") from None
         self._wire_connections()
         t0 = self.t0
         for c in self.order:
@@ -406,6 +410,7 @@ class Execution:
                     s.write(var, val, t0)
                 except SimulationError as e:
                     e.what = f"setting {var} = {val!r} before initialization: {e.what}"
+                    e.phase = "initialization"
                     raise
             n_log = s.n_logged
             s.check(f["fmi2ExitInitializationMode"](s.fmu.component), "fmi2ExitInitializationMode", t0)
@@ -415,7 +420,7 @@ class Execution:
             refused = [m for m in new if m.startswith(("[Error]", "[Fatal]"))]
             if refused:
                 raise SimulationError(c, t0, f"fmi2ExitInitializationMode returned OK but the FMU logged: {refused[0]}",
-                                      list(s.log))
+                                      list(s.log), phase="initialization")
             # the input arrays start from the FMU's own input values (start values or set above)
             for typ, (vr, val, ptr, n) in s.inputs.items():
                 s.check(s._get[typ](s.fmu.component, vr, n, ptr), f"fmi2Get{typ}(inputs)", t0)
@@ -472,6 +477,7 @@ class Execution:
         error: BaseException | None = None
         t0 = self.t0
         restore: dict = {}
+        started: list = []  # the plug-ins whose start() ran: they, and only they, are stopped
         try:
             with _no_cyclic_gc():
                 self._instantiate()
@@ -483,10 +489,9 @@ class Execution:
             # outputs become visible to observers when the step interval ends
             ends = [[s for s in order if k % s.n == 0] for k in range(period)]
             jacobi = self.algorithm == "jacobi"
-            for o in self.manipulators:
+            for o in list(self.manipulators) + list(self.observers):
                 o.start(self, t0)
-            for o in self.observers:
-                o.start(self, t0)
+                started.append(o)
             for o in self.observers:
                 o.observe(self, 0, t0)
             manips = self.manipulators
@@ -537,7 +542,7 @@ class Execution:
                         error=None if error is None else str(error),
                         realtime=pacer.stats() if pacer is not None and hasattr(pacer, "stats") else None)
         stop_errors = []
-        for o in list(self.observers) + list(self.manipulators):
+        for o in [o for o in list(self.observers) + list(self.manipulators) if any(o is x for x in started)]:
             try:
                 o.stop(self, self.time, error)
             except Exception as e:  # noqa: BLE001 - a failing observer must not hide the run's error

@@ -27,16 +27,31 @@ LOG_KEEP = 200  # log messages kept per FMU instance
 
 
 class SimulationError(RuntimeError):
-    """An FMU failed (non-OK status) or the system could not be set up."""
+    """An FMU failed (non-OK status) or the system could not be set up. ``phase``:
+    ``"initialization"`` when the FMU refused what it was given before the first step (a
+    parameter value, the configuration: bad input, named in the FMU's log), else ``"run"``."""
 
-    def __init__(self, component: str, t: float, what: str, log: list[str] | None = None):
+    def __init__(self, component: str, t: float, what: str, log: list[str] | None = None, phase: str = "run"):
         self.component, self.time, self.what = component, t, what
+        self.phase = phase
         self.log = list(log or [])
         self.result = None  # the partial RunResult (master.engine.execution), set by the run
         msg = f"FMU '{component}' failed at t = {t:.6g} s: {what}"
         if self.log:
             msg += "\n  FMU log:\n" + "\n".join(f"    {m}" for m in self.log[-20:])
         super().__init__(msg)
+
+    def __reduce__(self):  # a worker process's error reaches the parent as it was raised
+        return _rebuild_simulation_error, (type(self), self.component, self.time, self.what, self.log, self.phase)
+
+    def one_line(self) -> str:
+        """The failure in one line: the FMU, the time, what failed (the log's first line of it)."""
+        what = self.what.splitlines()[0] if self.what else ""
+        return f"FMU '{self.component}' failed at t = {self.time:.6g} s: {what}"
+
+
+def _rebuild_simulation_error(cls, component, t, what, log, phase):
+    return cls(component, t, what, log, phase=phase)
 
 
 class FmiSlave:

@@ -26,6 +26,9 @@ class Stopped(KeyboardInterrupt):
     def exit_status(self) -> int:
         return 128 + self.signum
 
+    def __reduce__(self):  # a worker process's stop reaches the parent as it was raised
+        return type(self), (self.signum, self.time)
+
 
 def defer_signals(restore: dict) -> list:
     """Turn SIGINT/SIGTERM during a run into a flag that :meth:`Execution.run`

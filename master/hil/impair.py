@@ -30,16 +30,18 @@ __all__ = ["Impairment", "parse_silence"]
 
 
 def parse_silence(text: str) -> list[tuple[float, float]]:
-    """'10:15,40:42' -> [(10, 15), (40, 42)] (s)."""
+    """'10:15,40:42' -> [(10, 15), (40, 42)] (s); a malformed window is a SpecError naming it."""
+    from master.system.spec import SpecError
+
     out = []
     for part in filter(None, (p.strip() for p in text.split(","))):
         a, sep, b = part.partition(":")
         try:
             w = (float(a), float(b))
         except ValueError:
-            raise ValueError(f"silence window {part!r}: expected START:END in s") from None
-        if not sep or not w[1] > w[0]:
-            raise ValueError(f"silence window {part!r}: expected START:END with END > START (s)")
+            raise SpecError("silence window", part, "expected START:END in s") from None
+        if not sep or not w[1] > w[0] or not all(math.isfinite(x) for x in w):
+            raise SpecError("silence window", part, "expected START:END with END > START (s)")
         out.append(w)
     return out
 

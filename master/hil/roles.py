@@ -227,7 +227,9 @@ def ensure_fmus(fmu_dir: Path, components, controller: str = "dtvsc", build: boo
     else:
         for n in names.values():
             if not (fmu_dir / f"{n}.fmu").is_file():
-                raise FileNotFoundError(f"--no-build: {fmu_dir / (n + '.fmu')} does not exist")
+                from master.system.spec import SpecError
+
+                raise SpecError("--fmus", fmu_dir, f"no {n}.fmu there (--no-build: nothing is built)")
     return {c: (fmu_dir / f"{n}.fmu").resolve() for c, n in names.items()}
 
 

@@ -29,16 +29,24 @@ LOOPBACK = "127.0.0.1"
 MAX_DATAGRAM = 65507  # bytes, the largest UDP payload over IPv4
 
 
-def parse_address(text: str, default_host: str = LOOPBACK) -> tuple[str, int]:
-    """'HOST:PORT' or 'PORT' -> (host, port), with a clear error."""
+def parse_address(text: str, default_host: str = LOOPBACK, resolve: bool = False) -> tuple[str, int]:
+    """'HOST:PORT' or 'PORT' -> (host, port); a malformed one (or, with ``resolve``, a host
+    that does not resolve to an IPv4 address) is a SpecError naming the address."""
+    from master.system.spec import SpecError
+
     host, _, port = text.rpartition(":")
     host = host or default_host
     try:
         p = int(port)
     except ValueError:
-        raise ValueError(f"address {text!r}: expected HOST:PORT or PORT, port an integer") from None
+        raise SpecError("address", text, "expected HOST:PORT or PORT, the port an integer") from None
     if not 0 <= p <= 65535:
-        raise ValueError(f"address {text!r}: port {p} out of range 0..65535")
+        raise SpecError("address", text, f"port {p} out of range 0..65535")
+    if resolve:
+        try:
+            socket.getaddrinfo(host, p, socket.AF_INET, socket.SOCK_DGRAM)
+        except (socket.gaierror, UnicodeError) as e:
+            raise SpecError("address", text, f"host {host!r} does not resolve: {e}") from None
     return host, p
 
 
@@ -50,7 +58,14 @@ class UdpEndpoint:
                  *, rcvbuf: int = 1 << 20):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
-        self.sock.bind(local if local is not None else (LOOPBACK, 0))
+        where = local if local is not None else (LOOPBACK, 0)
+        try:
+            self.sock.bind(where)
+        except OSError as e:  # in use, not an address of this host, no permission
+            self.sock.close()
+            from master.system.spec import SpecError
+
+            raise SpecError("address", f"{where[0]}:{where[1]}", f"cannot listen there: {e.strerror or e}") from None
         self.sock.setblocking(False)
         self.remote = remote
         self.sent = 0

@@ -21,6 +21,7 @@ from typing import Any
 from master.studies import metrics as R
 from master.studies.seeds import ise_stats, seed_list
 from master.studies.timeseries import read_timeseries
+from master.system.mapping import run_setup
 from master.system.scenario import SCENARIO_DIR, Scenario, ScenarioError, load_scenario
 
 FAULT_DIR = SCENARIO_DIR / "faults"
@@ -532,7 +533,7 @@ def run_set(out: Path, names: list[str] | None = None, seeds: int = 1, stop_time
 
     sysd = load_ssd(fmu_dir / "SystemStructure.ssd")
     for sc in scen.values():
-        sc.check_against(sysd)  # refuse a bad scenario before any run
+        run_setup(sc, sysd)  # refuse a bad scenario before any run
     tasks = []
     for n, sc in scen.items():
         for s in seed_list(sc.seed, seeds):
@@ -579,7 +580,7 @@ def run_shortened(out: Path, specs: dict[str, tuple[float, float | None]], fmu_d
 
     sysd = load_ssd(Path(fmu_dir) / "SystemStructure.ssd")
     for sc in scen.values():
-        sc.check_against(sysd)
+        run_setup(sc, sysd)
     results = run_tasks([(sc, out / "runs" / n, Path(fmu_dir), sc.seed) for n, sc in scen.items()], jobs, quiet=True)
     runs = {r["name"]: r for r in results}
     res = evaluate(scen, runs, {}, out, radius, plots=plots, heading_limit=heading_limit)

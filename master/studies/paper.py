@@ -74,6 +74,24 @@ def _one(case, interp, out, fmu_dir, system, algorithm, stop_time, parameters=No
     return case, interp, s
 
 
+def check_cases(fmu_dir: Path, controller: str, interpretations, cases, stop_time, algorithm: str,
+                parameters: dict | None, wave_model: str) -> None:
+    """Refuse, before any run, what the system's FMUs would not take (a ScenarioError naming
+    the case file and key, an SsdError naming the system file and element)."""
+    from master.studies.runner import system_path
+    from master.system.mapping import run_setup
+    from master.system.ssd import load_ssd
+
+    systems: dict[Path, object] = {}
+    for c in cases:
+        for i in interpretations:
+            sc = scenario_for(c, wave_model).with_overrides(duration=stop_time, interpretation=i, parameters=parameters)
+            ssd = system_path(sc, Path(fmu_dir), controller)
+            if ssd not in systems:
+                systems[ssd] = load_ssd(ssd)
+            run_setup(sc, systems[ssd], algorithm)
+
+
 def run_all(out: Path, controller: str = "dtvsc", interpretations=INTERPRETATIONS, cases=CASES,
             stop_time=None, algorithm="gauss-seidel", jobs=1, fmu_dir: Path | None = None, quiet=False,
             parameters: dict | None = None, wave_model: str = "identified") -> dict:
@@ -82,6 +100,7 @@ def run_all(out: Path, controller: str = "dtvsc", interpretations=INTERPRETATION
     from master.studies.runner import ensure_built
 
     fmu_dir = ensure_built(fmu_dir or out / "fmus", quiet=quiet, rebuild_stale=fmu_dir is None)
+    check_cases(fmu_dir, controller, interpretations, cases, stop_time, algorithm, parameters, wave_model)
     sub = out if controller == "dtvsc" else out / Path(controller).stem
     if wave_model != "identified":
         sub = sub / wave_model.replace("-", "_")

@@ -24,10 +24,12 @@ DOFS = ("n", "e", "psi")
 
 def seed_list(base: int, n: int) -> list[int]:
     """``n`` consecutive seeds from ``base`` (the scenario's seed)."""
+    from master.system.spec import SpecError
+
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"--seeds: the number of seeds must be an integer >= 1, got {n!r}")
+        raise SpecError("--seeds", n, "the number of seeds must be an integer >= 1")
     if not 0 <= base < 2**31 or base + n > 2**31:
-        raise ValueError(f"seeds {base}..{base + n - 1} leave the plant's range [0, 2^31)")
+        raise SpecError("--seeds", n, f"seeds {base}..{base + n - 1} leave the plant's range [0, 2^31)")
     return [base + i for i in range(n)]
 
 

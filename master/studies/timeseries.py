@@ -17,6 +17,13 @@ from typing import Iterable
 
 import numpy as np
 
+from master.system.spec import SpecError
+
+
+class TimeseriesError(SpecError):
+    """A timeseries.csv that cannot be read: file, line or column, and why."""
+
+
 _TS_CACHE: dict[tuple, dict[str, np.ndarray]] = {}
 
 
@@ -30,7 +37,11 @@ def read_timeseries(path: Path | str, columns: Iterable[str] | None = None) -> d
     every column, in file order. The parsed file is cached by (path, size,
     mtime); the arrays returned are shared with the cache, do not modify them."""
     path = Path(path)
-    st = path.stat()
+    try:
+        st = path.stat()
+    except OSError as e:
+        raise TimeseriesError(path, "file", "no such file" if isinstance(e, FileNotFoundError) else
+                              f"cannot be read: {e.strerror or e}") from None
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
     full = _TS_CACHE.get(key)
     if full is None:
@@ -42,16 +53,19 @@ def read_timeseries(path: Path | str, columns: Iterable[str] | None = None) -> d
     want = header if columns is None else ["time"] + [c for c in columns if c != "time"]
     for c in want:
         if c not in full:
-            raise ValueError(f"{path}: no column '{c}'")
+            raise TimeseriesError(path, c, f"no such column; columns: {', '.join(header)}")
     return {c: full[c] for c in want}
 
 
 def _parse_csv(path: Path) -> dict[str, np.ndarray]:
-    with open(path, newline="") as f:
-        text = f.read()
+    try:
+        with open(path, newline="") as f:
+            text = f.read()
+    except (OSError, UnicodeDecodeError) as e:
+        raise TimeseriesError(path, "file", f"cannot be read: {e}") from None
     lines = text.split("\n")
     if not lines or not lines[0]:
-        raise ValueError(f"{path}: empty file (no header)")
+        raise TimeseriesError(path, "file", "empty (no header)")
     header = [h.strip() for h in lines[0].split(",")]  # names as written, without spaces or a CR
     body = lines[1:]
     if body and body[-1] == "":
@@ -61,7 +75,7 @@ def _parse_csv(path: Path) -> dict[str, np.ndarray]:
     nc = len(header)
     for k, line in enumerate(body, start=2):
         if line.count(",") != nc - 1:
-            raise ValueError(f"{path}: line {k}: {line.count(',') + 1} fields, header has {nc}")
+            raise TimeseriesError(path, f"line {k}", f"{line.count(',') + 1} fields, the header has {nc}")
     try:
         arr = np.array(" ".join(body).replace(",", " ").split(), dtype=float).reshape(len(body), nc)
     except ValueError:
@@ -69,9 +83,9 @@ def _parse_csv(path: Path) -> dict[str, np.ndarray]:
             try:
                 [float(x) for x in line.split(",")]
             except ValueError as e:
-                raise ValueError(f"{path}: line {k}: {e}") from None
+                raise TimeseriesError(path, f"line {k}", str(e)) from None
         raise
     return {c: arr[:, j] for j, c in enumerate(header)}
 
 
-__all__ = ["read_timeseries"]
+__all__ = ["read_timeseries", "TimeseriesError"]

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from master.system.ssd import SsdError, SystemDescription
+from master.system.ticks import as_fraction, base_step_of
 
 if TYPE_CHECKING:
     from master.system.scenario import Scenario
@@ -97,6 +98,13 @@ def run_setup(scenario: "Scenario", system: SystemDescription, algorithm: str = 
     comps = system.components
     rates = {c: h for c, h in scenario.rates.items() if c in comps}
     steps = communication_steps(system, rates)
+    base = base_step_of(steps.values())
+    n = as_fraction(scenario.duration) / as_fraction(base)
+    if n.denominator != 1:
+        from master.system.scenario import ScenarioError
+
+        raise ScenarioError(scenario.path, "duration", f"{scenario.duration:g} s is not a whole number of base steps "
+                            f"of {base:g} s (the greatest common divisor of the step sizes)")
     pars = {c: dict(p) for c, p in scenario.fmu_parameters().items() if c in comps}
     for c, derived in master_parameters(system, algorithm, steps).items():
         explicit = scenario.parameters.get(c, {})

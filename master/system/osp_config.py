@@ -7,7 +7,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
-from master.system.ssd_writer import _fmt, _md_vars, _pretty, _system_defaults
+from master.system.fmu_archive import variables
+from master.system.ssd_writer import _fmt, _pretty, _system_defaults
 from master.system.ssp_names import OSP_CONFIG_NS
 
 
@@ -38,7 +39,7 @@ def write_osp_config(
                                                   "stepSize": _fmt(float(step_sizes[comp]))})
         pars = parameters.get(comp) or {}
         if pars:
-            md = _md_vars(Path(src) if Path(src).is_absolute() else path.parent / src)
+            md = variables(Path(src) if Path(src).is_absolute() else path.parent / src)
             ivs = ET.SubElement(se, q("InitialValues"))
             for var, val in pars.items():
                 typ = md[var].type if md is not None and var in md else (

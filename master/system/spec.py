@@ -30,8 +30,13 @@ class SpecError(ValueError):
     """A bad input: where it is (file, archive, option, address), which key, and why."""
 
     def __init__(self, where, key: str, reason: str):
-        self.where, self.key, self.reason = str(where), str(key), str(reason)
+        # one line, whatever the reason quotes (a parser's message may span several)
+        reason = " ".join(part.strip() for part in str(reason).splitlines() if part.strip())
+        self.where, self.key, self.reason = str(where), str(key), reason
         super().__init__(f"{self.where}: {self.key}: {self.reason}" if self.key else f"{self.where}: {self.reason}")
+
+    def __reduce__(self):  # a worker process's error reaches the parent as it was raised
+        return type(self), (self.where, self.key, self.reason)
 
     @property
     def path(self) -> str:

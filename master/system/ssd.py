@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from master.system.fmu_archive import read_md
 from master.system.spec import SpecError
 from master.system.ssp_names import NS, OSP_ANNOTATION_TYPE, TYPES
 from master.system.system_files import write_system_files  # noqa: F401  (importable from here, as it was)
@@ -81,21 +82,6 @@ class SystemDescription:
     @property
     def step_sizes(self) -> dict[str, float | None]:
         return {n: c.step_size for n, c in self.components.items()}
-
-
-_MD_CACHE: dict[tuple[str, float], Any] = {}
-
-
-def read_md(fmu: Path):
-    """modelDescription of an FMU file (cached by path and mtime)."""
-    from fmpy import read_model_description
-
-    key = (str(fmu.resolve()), fmu.stat().st_mtime)
-    md = _MD_CACHE.get(key)
-    if md is None:
-        md = read_model_description(str(fmu), validate=False)
-        _MD_CACHE[key] = md
-    return md
 
 
 def _parse_value(path, where, typ, text):
@@ -161,8 +147,8 @@ def load_ssd(path: Path | str, check_fmus: bool = True) -> SystemDescription:
                 raise SsdError(path, where, f"FMU file '{src}' not found (looked for {fmu})")
             try:
                 md = read_md(fmu)
-            except Exception as e:  # noqa: BLE001 - report any unreadable FMU
-                raise SsdError(path, where, f"FMU '{src}' has no readable modelDescription: {e}") from None
+            except SpecError as e:  # not an archive, truncated, no readable modelDescription
+                raise SsdError(path, where, f"FMU '{src}': {e.key}: {e.reason}") from None
             if md.coSimulation is None:
                 raise SsdError(path, where, f"FMU '{src}' does not support FMI 2.0 co-simulation")
             comp.model_description = md

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 from xml.dom import minidom
 
+from master.system.fmu_archive import variables
 from master.system.paper_system import DEFAULT_STOP_TIME, PAPER_STEP_SIZES, paper_connections
 from master.system.ssp_names import NS, OSP_ANNOTATION_TYPE
 from master.system.ticks import base_step_of
@@ -32,15 +33,6 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return repr(v)
     return str(v)
-
-
-def _md_vars(fmu: Path) -> dict[str, Any] | None:
-    if not fmu.is_file():
-        return None
-    from fmpy import read_model_description
-
-    md = read_model_description(str(fmu), validate=False)
-    return {v.name: v for v in md.modelVariables}
 
 
 _KIND = {"input": "input", "output": "output", "parameter": "parameter", "calculatedParameter": "calculatedParameter"}
@@ -99,7 +91,7 @@ def write_ssd(
     def q(pre, tag):
         return f"{{{NS[pre]}}}{tag}"
 
-    mds = {c: _md_vars(Path(src) if Path(src).is_absolute() else path.parent / src) for c, src in components.items()}
+    mds = {c: variables(Path(src) if Path(src).is_absolute() else path.parent / src) for c, src in components.items()}
     used: dict[str, dict[str, tuple[str, str]]] = {c: {} for c in components}
     for a, av, b, bv in connections:
         for comp, var, kind in ((a, av, "output"), (b, bv, "input")):
