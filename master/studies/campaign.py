@@ -72,7 +72,7 @@ from typing import Any, Callable
 
 from master.engine.api import Manipulator, Observer
 from master.engine.signals import Stopped
-from master.system.spec import SpecError
+from master.system.spec import SpecError, array, integer, number, required, string, unknown_keys
 from master.system.spec import read_toml as spec_read_toml
 
 COLUMNS = ["id", "seed", "sea_state", "fault", "variation", "ise_n", "ise_e", "ise_psi", "max_excursion_m",
@@ -122,33 +122,25 @@ def parse_campaign(raw: dict, path: Path | str = "<campaign>") -> Campaign:
     )
 
     path = Path(path)
-    bad = sorted(set(raw) - _TOP)
-    if bad:
-        raise CampaignError(path, bad[0], f"unknown key; allowed: {sorted(_TOP)}")
-    desc = raw.get("description", "")
-    if not isinstance(desc, str):
-        raise CampaignError(path, "description", "must be a string")
-    base_name = raw.get("scenario")
-    if not isinstance(base_name, str):
-        raise CampaignError(path, "scenario", "missing: the base scenario (built-in name or .toml path)")
+    E = CampaignError
+    unknown_keys(path, "", raw, _TOP, error=E)
+    desc = string(path, "description", raw.get("description", ""), error=E)
+    base_name = string(path, "scenario", required(path, raw, "scenario", "the base scenario: a built-in name or a "
+                                                  ".toml path", error=E), error=E)
     p = Path(base_name)
     if p.suffix == ".toml" and not p.is_absolute() and (path.parent / p).exists():
         p = path.parent / p
     try:
         base = load_scenario(p if p.suffix == ".toml" else resolve(base_name))
     except ScenarioError as e:
-        raise CampaignError(path, "scenario", str(e)) from None
+        raise E(path, "scenario", str(e)) from None
     duration = raw.get("duration")
-    if duration is not None and (isinstance(duration, bool) or not isinstance(duration, (int, float))
-                                 or not duration > 0 or not math.isfinite(duration)):
-        raise CampaignError(path, "duration", f"must be a number > 0 (s), got {duration!r}")
-    algorithm = raw.get("algorithm", "gauss-seidel")
-    if algorithm not in ALGORITHMS:
-        raise CampaignError(path, "algorithm", f"{algorithm!r} not in {ALGORITHMS}")
-    seeds = raw.get("seeds", [base.seed])
-    if (not isinstance(seeds, list) or not seeds
-            or any(isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < 2**31 for s in seeds)):
-        raise CampaignError(path, "seeds", f"must be a non-empty list of integers in [0, 2^31), got {seeds!r}")
+    if duration is not None:
+        duration = number(path, "duration", duration, 0.0, lo_open=True, unit="s", error=E)
+    algorithm = string(path, "algorithm", raw.get("algorithm", "gauss-seidel"), ALGORITHMS, error=E)
+    seeds = array(path, "seeds", raw.get("seeds", [base.seed]), min_len=1, error=E)
+    for i, sd in enumerate(seeds):
+        integer(path, f"seeds[{i}]", sd, 0, 2**31 - 1, error=E)
 
     def table(key, check):
         t = raw.get(key, {"base": None})
