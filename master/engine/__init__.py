@@ -2,6 +2,9 @@
 
 * :mod:`~master.engine.execution`: the execution, which owns the FMUs and integer-tick
   time, with the Gauss-Seidel and Jacobi algorithms;
+* :mod:`~master.engine.fmi_slave`: one FMU instance, its batched FMI calls and
+  :class:`~master.engine.fmi_slave.SimulationError`;
+* :mod:`~master.engine.signals`: SIGINT/SIGTERM stop a run between two ticks;
 * :mod:`~master.engine.api`: the observer and manipulator interfaces;
 * :mod:`~master.engine.observers`: CSV recorder, ISE metrics, progress, scenario events;
 * :mod:`~master.engine.realtime`: real-time pacing;

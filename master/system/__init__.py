@@ -8,6 +8,8 @@
 * :mod:`~master.system.system_files`: the system files ``dpcosim build`` writes beside the FMUs;
 * :mod:`~master.system.ticks`: integer-tick time (step sizes as fractions, the base step);
 * :mod:`~master.system.scenario`: scenario TOML files (paper cases, faults, sea states);
+* :mod:`~master.system.mapping`: what a scenario gives a system's FMUs, for every entry point;
+* :mod:`~master.system.fmu_archive`: an FMU archive checked and its modelDescription read;
 * :mod:`~master.system.spec`: the checks and the one error class of every reader;
 * :mod:`~master.system.build`: building the FMUs and writing the system files beside them;
 * :mod:`~master.system.osp`: OSP-IS model descriptions;
