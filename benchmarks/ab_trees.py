@@ -26,8 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks.support.measure import MARK, child_env  # noqa: E402  (this checkout's measurement protocol)
 
-#: where a checkout keeps its one-run measurement, newest layout first (same options and output)
-MEASURE_MODULES = ("benchmarks/support/measure.py", "master/studies/profile.py")
+#: where a checkout keeps its one-run measurement, newest layout first (same options and output);
+#: the second is where checkouts older than benchmarks/support kept it
+MEASURE_MODULES = ("benchmarks/support/measure.py", str(Path("master", "studies", "profile.py")))
 
 
 def _measure_module(tree: Path) -> str | None:

@@ -389,7 +389,7 @@ def store_row(rows_dir: Path, task: dict[str, Any], row: dict[str, Any]) -> Path
 
 def load_rows(rows_dir: Path, tasks: list[dict[str, Any]], say: Callable[[str], None] | None = None
               ) -> dict[str, dict[str, Any]]:
-    """The stored rows of ``tasks`` that pass their checks (task id -> row). A file that does
+    """The stored rows of ``tasks`` whose checks hold (task id -> row). A file that does
     not parse, fails its checksum or belongs to another spec is left to be run again, and
     ``say`` is told why."""
     say = say or (lambda m: None)
@@ -423,7 +423,7 @@ def run_campaign(campaign: Campaign | Path | str, out_dir: Path | str, workers: 
 
     Each scenario's row is stored in ``OUT/rows/<id>.json`` as it finishes (and the results
     files rewritten), so a stopped campaign keeps what it finished and the same call resumes
-    it: stored rows that pass their checks (:func:`load_rows`) are not run again. A signal
+    it: stored rows whose checks hold (:func:`load_rows`) are not run again. A signal
     (KeyboardInterrupt, :class:`~master.engine.signals.Stopped`) stops the running scenarios
     between two ticks and starts no queued one; it is re-raised once they have stopped.
 
