@@ -33,7 +33,7 @@ FILES = {
     "ts.csv": "time,a\n0.0,1\n0.1,x\n0.2,3\n",
 }
 
-# (id, arguments ({d}: the case folder, {fmus}: built FMUs, {trunc}/{garbage}: damaged FMUs,
+# (id, arguments ({d}: the case folder, {fmus}: built FMUs, {trunc}/{garbage}: damaged FMUs, {trunc_system}: a build folder with one,
 #  {busy}: a UDP port in use), what the one line must name)
 CASES = [
     ("run-missing-file", "run {d}/nosuch.toml --fmus {fmus}", ["nosuch.toml", "no such file"]),
@@ -56,6 +56,8 @@ CASES = [
     ("paper-bad-option", "paper --fmus {fmus} --jobs 0", ["--jobs"]),
     ("paper-no-such-system", "paper --fmus {fmus} --stop-time 1 --controller {d}/nosuch.ssd", ["nosuch.ssd"]),
     ("robustness-unknown-fault", "robustness --fmus {fmus} --out {d}/r --faults nosuch", ["nosuch", "fault"]),
+    ("robustness-truncated-fmu", "robustness --fmus {trunc_system} --faults none --stop-time 1 --no-plots",
+     ["mr_ekf.fmu", "archive"]),
     ("robustness-bad-option", "robustness --fmus {fmus} --radius -1", ["--radius", "> 0 m"]),
     ("campaign-missing-file", "campaign {d}/nosuch.toml --fmus {fmus} --out {d}/c", ["nosuch.toml", "no such file"]),
     ("campaign-unknown-key", "campaign {d}/c_unknown.toml --fmus {fmus} --out {d}/c", ["c_unknown.toml", "bogus"]),
@@ -97,6 +99,8 @@ def case_dir(tmp_path_factory, system_dir):
     whole = (system_dir / "mr_ekf.fmu").read_bytes()
     (d / "trunc" / "mr_ekf.fmu").write_bytes(whole[: len(whole) // 2])  # a copy that stopped half-way
     (d / "garbage" / "dtvsc.fmu").write_bytes(bytes(range(256)) * 16)
+    shutil.copytree(system_dir, d / "trunc_system")  # a whole `dpcosim build` folder, one FMU cut short
+    (d / "trunc_system" / "mr_ekf.fmu").write_bytes(whole[: len(whole) // 2])
     return d
 
 
@@ -111,11 +115,12 @@ def busy_port():
 @pytest.mark.parametrize("args,needles", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
 def test_bad_input_is_exit_2_and_one_line_naming_the_place(case_dir, system_dir, busy_port, args, needles):
     fill = {"d": case_dir, "fmus": system_dir, "trunc": case_dir / "trunc", "garbage": case_dir / "garbage",
-            "busy": busy_port}
+            "trunc_system": case_dir / "trunc_system", "busy": busy_port}
     argv = [a.format(**fill) for a in args.split()]
     if argv[0] in ("run", "paper", "robustness") and "--out" not in argv:
         argv += ["--out", str(case_dir / "out")]
-    before = {p: p.read_bytes() for p in (case_dir / "trunc").iterdir()}
+    given = [case_dir / k for k in ("trunc", "trunc_system")]
+    before = {p: p.read_bytes() for g in given for p in g.rglob("*") if p.is_file()}
     r = cli(*argv)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 2, (r.returncode, r.stderr[-3000:])
@@ -123,5 +128,5 @@ def test_bad_input_is_exit_2_and_one_line_naming_the_place(case_dir, system_dir,
     for n in needles:
         assert n.format(**fill) in lines[0], (n, lines[0])
     assert lines[0].startswith(f"dpcosim {argv[0]}: ") or argv[0] not in ("run", "paper", "campaign"), lines[0]
-    assert {p: p.read_bytes() for p in (case_dir / "trunc").iterdir()} == before  # a given folder is input only
+    assert {p: p.read_bytes() for g in given for p in g.rglob("*") if p.is_file()} == before  # a given folder is input only
     assert not (Path(case_dir / "out") / "timeseries.csv").exists()  # refused before anything ran

@@ -47,7 +47,7 @@ def add_arguments(p):
                    help="largest heading excursion, deg, for station to count as kept (default "
                         f"{R.DEFAULT_HEADING_LIMIT_DEG:g}: the wave-model re-identification trigger; docs/ROBUSTNESS.md)")
     p.add_argument("--jobs", type=count, default=min(2, os.cpu_count() or 1), help="parallel runs (processes)")
-    p.add_argument("--fmus", type=Path, default=None, help="FMU folder (default OUT/fmus)")
+    p.add_argument("--fmus", type=Path, default=None, help="folder with built FMUs, used as they are (default OUT/fmus, rebuilt when stale)")
     p.add_argument("--reuse", action="store_true",
                    help="reuse run folders under OUT that already hold a finished run of the same scenario, seed "
                         "and duration (re-evaluate without re-running)")

@@ -528,7 +528,7 @@ def run_set(out: Path, names: list[str] | None = None, seeds: int = 1, stop_time
     if not (0.0 < heading_limit <= 180.0):
         raise ValueError(f"--heading-limit {heading_limit!r}: allowed range (0, 180] deg")
     out.mkdir(parents=True, exist_ok=True)
-    fmu_dir = ensure_built(fmu_dir or out / "fmus", quiet=quiet)
+    fmu_dir = ensure_built(fmu_dir or out / "fmus", quiet=quiet, rebuild_stale=fmu_dir is None)  # a named folder is input
     from master.system.ssd import load_ssd
 
     sysd = load_ssd(fmu_dir / "SystemStructure.ssd")
