@@ -32,7 +32,7 @@ def test_nees_time_averaged_within_95pct_chi2_bounds(mc):
     variance no larger than that (time-averaging identically distributed, correlated samples
     cannot widen the spread), so the per-time 95 % bounds are a valid, conservative test."""
     n = mc["err"].shape[2]
-    assert n == 18  # 6 + 3 + 3 + 3 thrusters + 3 (reading notes: not 21)
+    assert n == 18  # 6 + 3 + 3 + 3 thrusters + 3 (one d per thruster: not the paper's 21)
     avg = float(mc["nees"].mean())
     lo, hi = ss.chi2.ppf([0.025, 0.975], RUNS * n) / RUNS
     assert lo < avg < hi, (avg, lo, hi)

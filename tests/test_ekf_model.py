@@ -1,5 +1,8 @@
-"""MR-EKF model code (fmus/mr_ekf/ekf.py), in-process: Jacobian (10), discretisation (11),
-multirate bookkeeping, parameters, wave-model change, state copy, failures."""
+"""MR-EKF model code (fmus/mr_ekf/ekf.py, kernels.py), in-process: Jacobian (10),
+discretisation (11), multirate bookkeeping, parameters, wave-model change, state copy, failures.
+
+The kernels run on the filter's own path (compiled where numba is usable) and as plain Python
+(``py_func``); tests/ekf_reference.py is the independent oracle."""
 from __future__ import annotations
 
 import copy
@@ -15,7 +18,9 @@ from scipy.integrate import solve_ivp
 
 from fmus.common.errors import InputError, ParameterError
 from fmus.common.vessel import VesselParams
-from fmus.mr_ekf.ekf import EkfParams, MrEkf, expm_ps
+from fmus.mr_ekf import kernels as K
+from fmus.mr_ekf.ekf import EkfParams, MrEkf
+from tests.ekf_reference import ReferenceModel, kernel_linearisation, kernel_records
 
 ALPHA = np.array([0.3, -0.4, 1.2])
 finite = st.floats(-1.0, 1.0, allow_nan=False)
@@ -31,17 +36,35 @@ def _state(f: MrEkf, vals, psi):
 @settings(max_examples=40, deadline=None)
 @given(vals=st.lists(finite, min_size=18, max_size=18), psi=st.floats(-math.pi, math.pi),
        u=st.lists(st.floats(-10, 10), min_size=3, max_size=3), fail=st.lists(st.booleans(), min_size=3, max_size=3))
-def test_jacobian_matches_central_finite_differences(vals, psi, u, fail):
+def test_kernel_jacobian_matches_central_finite_differences_of_its_drift(vals, psi, u, fail):
+    """A_c of (10) as the kernel writes it into the Van Loan matrix, against central finite
+    differences of the drift f it writes there (LF block; interpreted, as the kernels' source)."""
     f = MrEkf()
     x = _state(f, vals, psi)
-    A = f.jacobian(x, u, ALPHA, fail)
+    A, _, _ = kernel_linearisation(f, x, u, ALPHA, fail)
     h = 1e-6
     A_fd = np.empty_like(A)
-    for j in range(f.n):
+    for j in range(f.nl):
         dx = np.zeros(f.n)
-        dx[j] = h
-        A_fd[:, j] = (f.f_continuous(x + dx, u, ALPHA, fail) - f.f_continuous(x - dx, u, ALPHA, fail)) / (2 * h)
+        dx[6 + j] = h
+        A_fd[:, j] = (kernel_linearisation(f, x + dx, u, ALPHA, fail)[1]
+                      - kernel_linearisation(f, x - dx, u, ALPHA, fail)[1]) / (2 * h)
     np.testing.assert_allclose(A, A_fd, rtol=1e-6, atol=1e-8)
+
+
+@settings(max_examples=20, deadline=None)
+@given(vals=st.lists(finite, min_size=18, max_size=18), psi=st.floats(-math.pi, math.pi),
+       u=st.lists(st.floats(-30, 30), min_size=3, max_size=3), fail=st.lists(st.booleans(), min_size=3, max_size=3))
+def test_kernel_linearisation_is_the_reference_model(vals, psi, u, fail):
+    """f, A_c and E Q E^T of the LF block as the kernel builds them equal the oracle's
+    (tests/ekf_reference.py), u clipped to f_max and failed thrusters removed."""
+    f = MrEkf()
+    x = _state(f, vals, psi)
+    A, fx, G = kernel_linearisation(f, x, u, ALPHA, fail)
+    ref = ReferenceModel(EkfParams())
+    np.testing.assert_allclose(fx, ref.f(x, u, ALPHA, fail)[6:], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(A, ref.jacobian(x, u, ALPHA, fail)[6:, 6:], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(G, ref.noise(fail)[6:, 6:], rtol=1e-12, atol=1e-18)
 
 
 def test_drift_matches_hand_computed_physics():
@@ -52,70 +75,65 @@ def test_drift_matches_hand_computed_physics():
     x[8] = math.pi / 2
     x[9] = 1.0  # b_n
     x[f.i_nu] = 0.5  # u = 0.5 m/s
-    fx = f.f_continuous(x, np.zeros(3), ALPHA)
-    np.testing.assert_allclose(fx[6:9], [0.0, 0.5, 0.0], atol=1e-15)
+    _, fx, _ = kernel_linearisation(f, x, np.zeros(3), ALPHA, [False] * 3)
+    np.testing.assert_allclose(fx[0:3], [0.0, 0.5, 0.0], atol=1e-15)
     M, D = VesselParams().M, VesselParams().D
-    np.testing.assert_allclose(fx[f.i_nu:], np.linalg.solve(M, np.array([0.0, -1.0, 0.0]) - D @ [0.5, 0, 0]))
+    np.testing.assert_allclose(fx[f.nl - 3:], np.linalg.solve(M, np.array([0.0, -1.0, 0.0]) - D @ [0.5, 0, 0]))
     # a failed thruster's command and disturbance have no effect
     x2 = x.copy()
     x2[12] = 3.0
-    np.testing.assert_array_equal(f.f_continuous(x2, [7.0, 0, 0], ALPHA, [True, False, False]), fx)
+    np.testing.assert_array_equal(kernel_linearisation(f, x2, [7.0, 0, 0], ALPHA, [True, False, False])[1], fx)
 
 
 @settings(max_examples=30, deadline=None)
 @given(scale=st.floats(1e-3, 20.0), seed=st.integers(0, 2 ** 31))
-def test_expm_ps_matches_scipy(scale, seed):
+def test_expm_ps_kernel_matches_scipy_compiled_and_interpreted(scale, seed):
     Z = np.random.default_rng(seed).standard_normal((14, 14)) * scale / 14
     ref = sla.expm(Z)
-    np.testing.assert_allclose(expm_ps(Z), ref, rtol=1e-11, atol=1e-13 * np.abs(ref).max())
+    for fn in (K.expm_ps, K.expm_ps.py_func):
+        np.testing.assert_allclose(fn(Z), ref, rtol=1e-11, atol=1e-13 * np.abs(ref).max())
 
 
-def _full_van_loan(f: MrEkf, x, u, dt):
-    """Reference: Van Loan (1978) on the full 18-state linearisation with scipy's expm."""
-    A = f.jacobian(x, u, ALPHA)
-    G = f.process_noise()
-    n = f.n
-    F = sla.expm(np.block([[-A, G], [np.zeros((n, n)), A.T]]) * dt)
-    Phi = F[n:, n:].T
-    return Phi, Phi @ F[:n, n:]
-
-
-def test_fast_prediction_equals_full_van_loan_and_zoh():
+def test_kernel_prediction_equals_full_van_loan_and_zoh():
+    """kernels.predict (compiled and plain) against the oracle's exact discretisation on the
+    full 18-state system (scipy's expm), then the state step against the solution of the
+    linearised model (ZOH input) and, to second order, of the nonlinear model (9)."""
+    
     f = MrEkf()
     rng = np.random.default_rng(2)
     x = _state(f, rng.uniform(-1, 1, f.n), 2.5)
     P = f.P.copy()
     u = np.array([3.0, -2.0, 1.0])
-    Phi, Qd = _full_van_loan(f, x, u, 0.1)
-    f._prepare(f.thrust_matrix(ALPHA), f._lf_noise(None), 0.1, "test")
-    xn, Pn = f._predict(x, P, u, 0.1)
-    np.testing.assert_allclose(f._Phi, Phi, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(f._Qf, Qd, rtol=1e-9, atol=1e-12 * np.abs(Qd).max())
-    np.testing.assert_allclose(Pn, Phi @ P @ Phi.T + Qd, rtol=1e-10, atol=1e-14)
-    # the readable reference implementation gives the same
-    AD, dz, QdL = f.discretize_lf(x[6:], f.thrust_matrix(ALPHA), u, f._lf_noise(None), 0.1)
-    np.testing.assert_allclose(AD, Phi[6:, 6:], rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(QdL, Qd[6:, 6:], rtol=1e-9, atol=1e-12 * np.abs(Qd).max())
-    np.testing.assert_allclose(x[6:] + dz, xn[6:], rtol=1e-13, atol=1e-15)
+    fl = np.zeros(3, bool)
+    ref = ReferenceModel(EkfParams())
+    xr, Phi, Qd = ref.discretise(x, u, ALPHA, fl, 0.1)
+    for compiled in (True, False):
+        k, md = kernel_records(f, compiled)
+        T = k(K.thrust_matrix)(md, np.array(ALPHA), fl)
+        xn, Pn = k(K.predict)(md, x, P, T, u, fl)
+        np.testing.assert_allclose(Pn, Phi @ P @ Phi.T + Qd, rtol=1e-9, atol=1e-12 * np.abs(Pn).max())
+        np.testing.assert_allclose(xn, xr, rtol=1e-12, atol=1e-15)
     # state step = exact solution over Ts of the model linearised at x (ZOH input)
-    A = f.jacobian(x, u, ALPHA)
-    f0 = f.f_continuous(x, u, ALPHA)
+    A = ref.jacobian(x, u, ALPHA, fl)
+    f0 = ref.f(x, u, ALPHA, fl)
     lin = solve_ivp(lambda t, y: f0 + A @ (y - x), (0, 0.1), x, rtol=1e-12, atol=1e-14).y[:, -1]
     np.testing.assert_allclose(xn, lin, rtol=1e-9, atol=1e-12)
     # ... and second-order close to the nonlinear model (9)
-    nl = solve_ivp(lambda t, y: f.f_continuous(y, u, ALPHA), (0, 0.1), x, rtol=1e-12, atol=1e-14).y[:, -1]
+    nl = solve_ivp(lambda t, y: ref.f(y, u, ALPHA, fl), (0, 0.1), x, rtol=1e-12, atol=1e-14).y[:, -1]
     np.testing.assert_allclose(xn, nl, atol=1e-6)
 
 
 def test_paper_three_term_qd_series_is_only_a_small_ts_approximation():
     """(11)'s printed Q_D = Q Ts + (AQ + QA^T) Ts^2/2 + A Q A^T Ts^3/3 agrees with the exact
     Van Loan Q_D to O(Ts^4) in the LF block (whose A is small), not in the wave block."""
+    ref = ReferenceModel(EkfParams())
     f = MrEkf()
     x = _state(f, np.full(18, 0.3), 0.4)
     Ts = 0.1
-    A = f.jacobian(x, np.zeros(3), ALPHA)
-    G = f.process_noise()
-    _, Qd = _full_van_loan(f, x, np.zeros(3), Ts)
+    fl = np.zeros(3, bool)
+    A = ref.jacobian(x, np.zeros(3), ALPHA, fl)
+    G = ref.noise(fl)
+    _, _, Qd = ref.discretise(x, np.zeros(3), ALPHA, fl, Ts)
     Q3 = G * Ts + (A @ G + G @ A.T) * Ts ** 2 / 2 + A @ G @ A.T * Ts ** 3 / 3
     lf = slice(6, None)
     np.testing.assert_allclose(Q3[lf, lf], Qd[lf, lf], atol=1e-3 * np.abs(Qd[lf, lf]).max())
@@ -222,8 +240,7 @@ def test_set_wave_model_keeps_estimates_and_rederives_discretisation():
     assert not np.allclose(f.wave_discrete(0.1)[0], Phi_old)
     # the next step equals that of a filter built with the new wave model and the same state
     g = MrEkf(EkfParams(omega0=w0, lam=lam, sigma=sg))
-    g.__dict__.update({k: copy.deepcopy(v) for k, v in f.__dict__.items()
-                       if k in ("x", "P", "last_pos_count", "last_head_count")})
+    g.__dict__.update({k: copy.deepcopy(v) for k, v in f.__dict__.items() if k in ("x", "P", "_status", "_status_l")})
     for m in (f, g):
         m.step([0.02, 0.0, 0.0], 100, 100, np.ones(3), ALPHA)
     np.testing.assert_allclose(f.x, g.x, rtol=1e-13, atol=1e-16)
@@ -273,31 +290,27 @@ def test_other_thruster_count_gives_a_matching_state():
 
 @settings(max_examples=30, deadline=None)
 @given(k=st.integers(1, 3), seed=st.integers(0, 2 ** 31))
-def test_small_spd_inverse_matches_numpy(k, seed):
-    from fmus.mr_ekf.ekf import _inv_spd
+def test_innovation_covariance_inverse_matches_numpy(k, seed):
+    """kernels.s_inverse, (H P H^T + R)^-1 of the rows in use (heading; position; both), by the
+    adjugate, against numpy (compiled and plain)."""
+    f = MrEkf()
+    a = np.random.default_rng(seed).standard_normal((3, 3))
+    S = a @ a.T + 0.1 * np.eye(3)
+    r0, r1 = {1: (2, 3), 2: (0, 2), 3: (0, 3)}[k]
+    want = np.linalg.inv((S + np.diag(f.Rdiag))[r0:r1, r0:r1])
+    for compiled in (True, False):
+        fn, md = kernel_records(f, compiled)
+        np.testing.assert_allclose(fn(K.s_inverse)(md, S, r0, r1), want, rtol=1e-9, atol=1e-12)
 
-    a = np.random.default_rng(seed).standard_normal((k, k))
-    S = a @ a.T + 0.1 * np.eye(k)
-    np.testing.assert_allclose(_inv_spd(S.tolist()), np.linalg.inv(S), rtol=1e-9, atol=1e-12)
 
-
-def test_changing_azimuths_give_the_same_result_as_a_fresh_filter():
-    """The prediction templates are reused between steps; a new alpha must be taken into
-    account exactly as by a filter that never saw the old one."""
+def test_azimuths_enter_the_step():
+    """A changed alpha changes the prediction (T(alpha) of (6) is taken each step)."""
     a = MrEkf()
     a.step([0.0, 0.0, 0.0], 1, 1, [3.0, 3.0, 1.0], ALPHA)
     b = copy.deepcopy(a)
-    b._tkey = None  # forces a full rebuild
-    new_alpha = ALPHA + [0.5, -0.2, 0.1]
-    for m in (a, b):
-        m.step([0.01, 0.0, 0.0], 2, 2, [3.0, 3.0, 1.0], new_alpha)
-    np.testing.assert_array_equal(a.x, b.x)
-    np.testing.assert_array_equal(a.P, b.P)
-    # and the azimuth matters
-    c = copy.deepcopy(b)
-    for m in (b, c):
-        m.step([0.01, 0.0, 0.0], 3, 3, [3.0, 3.0, 1.0], new_alpha if m is b else ALPHA)
-    assert not np.allclose(b.x, c.x, rtol=0, atol=1e-12)
+    for m, al in ((a, ALPHA), (b, ALPHA + [0.5, -0.2, 0.1])):
+        m.step([0.01, 0.0, 0.0], 2, 2, [3.0, 3.0, 1.0], al)
+    assert not np.allclose(a.x, b.x, rtol=0, atol=1e-12)
 
 
 def test_first_fix_far_from_the_prior_is_accepted_then_outliers_are_gated():

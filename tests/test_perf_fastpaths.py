@@ -450,7 +450,8 @@ def test_allocation_cache_per_failure_pattern_is_a_fresh_allocation():
 
 
 # ---------------------------------------------------------------------------
-# filter: the degree-8 Taylor of the Van Loan matrix (a round-off-level change)
+# filter: the degree-8 Taylor of the Van Loan matrix (a round-off-level change), the short-form
+# correction, T(alpha); each kernel compiled (where numba is usable) and as plain Python
 # ---------------------------------------------------------------------------
 def _van_loan(rng, m, a_norm, g_scale):
     """A Van Loan matrix [[-A, G], [0, A^T]] with ||A||_1 = ||A||_inf-ish ~ a_norm, G = G^T >= 0."""
@@ -464,23 +465,30 @@ def _van_loan(rng, m, a_norm, g_scale):
     return Z
 
 
+_BOTH = pytest.mark.parametrize("plain", [False, True], ids=["default_path", "interpreted"])
+
+
+def _kernel(fn, plain):
+    return fn.py_func if plain else fn
+
+
+@_BOTH
 @pytest.mark.parametrize("seed", range(6))
-def test_expm_vl_within_its_truncation_bound_of_scipy(seed):
-    """expm_vl (degree 8, no scaling, ||Z||_1 <= 0.2) against scipy.linalg.expm: the whole
-    matrix within theta^9/9!/(1 - theta/10) in the 1-norm (plus round-off), and the Van Loan
-    block F12 within a^8/8! e^a relative to ||G dt||, the bounds in the docstring."""
+def test_expm_vl_within_its_truncation_bound_of_scipy(seed, plain):
+    """kernels.expm_vl_rows (degree 8, no scaling, ||Z||_1 <= 0.2; all rows: r0 = 0) against
+    scipy.linalg.expm: the whole matrix within theta^9/9!/(1 - theta/10) in the 1-norm (plus
+    round-off), and the Van Loan block F12 within a^8/8! e^a relative to ||G dt||, the bounds in
+    its docstring. It computes exp(W) for W = Z^T, exp(Z)^T."""
     import scipy.linalg as sla
 
-    from fmus.mr_ekf.ekf import _VL_THETA, expm_vl
+    from fmus.mr_ekf import kernels as K
 
     rng = np.random.default_rng(seed)
     m = 13
     Z = _van_loan(rng, m, 0.19 * (0.5 + 0.5 * rng.random()), 1e-3)
     theta = float(np.abs(Z).sum(axis=0).max())
-    assert theta <= _VL_THETA
-    buf = np.empty((4, 2 * m, 2 * m))
-    buf[0] = np.eye(2 * m)
-    got, ref = expm_vl(Z, buf), sla.expm(Z)
+    assert theta <= K.VL_THETA
+    got, ref = _kernel(K.expm_vl_rows, plain)(np.ascontiguousarray(Z.T), 0).T, sla.expm(Z)
     bound = theta ** 9 / math.factorial(9) / (1 - theta / 10)
     assert np.abs(got - ref).sum(axis=0).max() <= bound + 1e-14
     a = max(np.abs(Z[:m, :m]).sum(axis=0).max(), np.abs(Z[m:, m:]).sum(axis=0).max())
@@ -489,29 +497,33 @@ def test_expm_vl_within_its_truncation_bound_of_scipy(seed):
     assert err12 <= g * (a ** 8 / math.factorial(8) * math.exp(a)) + 1e-15 * g
 
 
-def test_expm_vl_above_its_threshold_is_expm_ps():
-    """Above ||Z||_1 = 0.2 the degree-8 polynomial is not accurate enough: expm_vl falls
-    back to the scaled degree-12 expm_ps (of Z^T, the form it computes in), bit for bit."""
-    from fmus.mr_ekf.ekf import expm_ps, expm_vl
+@_BOTH
+def test_expm_vl_above_its_threshold_is_expm_ps(plain):
+    """Above ||Z||_1 = 0.2 the degree-8 polynomial is not accurate enough: expm_vl_rows falls
+    back to the scaled degree-12 expm_ps, bit for bit."""
+    from fmus.mr_ekf import kernels as K
 
-    Z = _van_loan(np.random.default_rng(1), 13, 0.8, 1e-3)
-    buf = np.empty((4, 26, 26))
-    buf[0] = np.eye(26)
-    assert np.array_equal(expm_vl(Z, buf), expm_ps(np.ascontiguousarray(Z.T)).T)
+    W = np.ascontiguousarray(_van_loan(np.random.default_rng(1), 13, 0.8, 1e-3).T)
+    assert np.array_equal(_kernel(K.expm_vl_rows, plain)(W, 0), _kernel(K.expm_ps, plain)(W))
+    assert np.array_equal(_kernel(K.expm_vl_rows, plain)(W, 13), _kernel(K.expm_ps, plain)(W)[13:])
 
 
-def test_filter_run_with_the_fast_prediction_follows_the_reference_discretisation():
+@_BOTH
+def test_filter_run_with_the_fast_prediction_follows_the_reference_discretisation(plain):
     """200 filter steps, a measurement every other step; each prediction-only step is checked
-    against the readable reference (discretize_lf: _lf_parts with numpy products and
-    expm_ps) from the same prior: state and covariance to 1e-10 relative per step, far below
-    what would move an ISE."""
-    from fmus.common.geometry import wrap_angle
+    against the oracle's exact discretisation (tests/ekf_reference.py: scipy's expm on the full
+    state) from the same prior: state and covariance to 1e-10 relative per step, far below what
+    would move an ISE."""
     from fmus.mr_ekf.ekf import MrEkf
+    from tests.ekf_reference import ReferenceModel
 
     f = MrEkf()
+    f._jit = f._jit and not plain
+    ref = ReferenceModel(f.p)
     rng = np.random.default_rng(4)
     alpha = np.array([0.3, -1.2, 2.0])
-    for k in range(200):
+    fl = np.zeros(3, bool)
+    for k in range(200 if not plain else 60):
         u = rng.uniform(-3.0, 3.0, 3)
         x, P = f.x.copy(), f.P.copy()
         cnt = (k + 1) // 2
@@ -519,67 +531,76 @@ def test_filter_run_with_the_fast_prediction_follows_the_reference_discretisatio
         f.step([0.01 * k, -0.02 * k, 0.001 * k], cnt, cnt, u, alpha)
         if new_sample:  # measurement update, then prediction: not checked here
             continue
-        xu, Pu = x, P  # no new sample: the step is the prediction alone
-        AD, dz, Qd = f.discretize_lf(xu[6:], f.thrust_matrix(alpha), np.clip(u, -f.f_max, f.f_max),
-                                     f._lf_noise(None), f.p.Ts)
-        xr = xu[6:] + dz
-        xr[2] = wrap_angle(float(xr[2]))
-        np.testing.assert_allclose(f.x[6:], xr, rtol=1e-10, atol=1e-13)
-        Phi = np.zeros((f.n, f.n))
-        Phi[:6, :6], Phi[6:, 6:] = f._Phi_w, AD
-        Pr = Phi @ Pu @ Phi.T
-        Pr[:6, :6] += f.wave_discrete(f.p.Ts)[1]
-        Pr[6:, 6:] += Qd
-        xw = f._Phi_w @ xu[:6]
-        np.testing.assert_allclose(f.x[:6], xw, rtol=1e-12, atol=1e-15)
+        xr, Phi, Qd = ref.discretise(x, u, alpha, fl, f.p.Ts)  # no new sample: the step is the prediction
+        np.testing.assert_allclose(f.x, xr, rtol=1e-10, atol=1e-13)
+        Pr = Phi @ P @ Phi.T + Qd
         np.testing.assert_allclose(f.P, 0.5 * (Pr + Pr.T), rtol=1e-10, atol=1e-10 * np.abs(Pr).max())
 
 
-def test_short_form_correction_equals_the_joseph_form_along_a_run():
-    """The measurement correction P - K (P H^T)^T (_correct) against the Joseph form
-    (I-KH) P (I-KH)^T + K R K^T it replaced (_correct_joseph), from the same prior at every
-    update of a 300-step run: the first fix from the large P0 (where the short form cancels
-    most), position + heading, heading only. The same matrices to round-off."""
+@_BOTH
+def test_short_form_correction_equals_the_joseph_form_along_a_run(plain):
+    """The measurement correction P - K (P H^T)^T (kernels.correct) against the Joseph form
+    (I-KH) P (I-KH)^T + K R K^T (Simon 2006, eq. 5.19), written here in numpy, from the same
+    prior at every update of a 300-step run: the first fix from the large P0 (where the short
+    form cancels most), position + heading, heading only, position only. The same matrices to
+    round-off; and the heading alone from the 3rd column of P H^T only (correct_head, the
+    step's path) is correct with rows [2], the same floats."""
     from fmus.common.geometry import wrap_angle
+    from fmus.mr_ekf import kernels as K
     from fmus.mr_ekf.ekf import MrEkf
+    from tests.ekf_reference import kernel_records
 
     f = MrEkf()
+    k, md = kernel_records(f, compiled=not plain)
     rng = np.random.default_rng(8)
     alpha = np.array([0.3, -1.2, 2.0])
-    for k in range(300):
+    R = np.diag(f.Rdiag)
+    for j in range(300 if not plain else 60):
         eta_m = [0.3 + 0.01 * rng.standard_normal(), -0.2 + 0.01 * rng.standard_normal(), 0.05]
-        xl, P = f.x.tolist(), f.P.copy()
-        y = [eta_m[0] - xl[6] - xl[1], eta_m[1] - xl[7] - xl[3], wrap_angle(eta_m[2] - xl[8] - xl[5])]
-        PHt = P @ f.Ht
-        S = (f.H @ PHt).tolist()
-        for rows in ([0, 1, 2], [2], [0, 1]):
-            xa, Pa = f._correct(xl, P, PHt, S, rows, y, {})
-            xb, Pb = f._correct_joseph(xl, P, PHt, S, rows, y)
+        x, P = f.x.copy(), f.P.copy()
+        y = np.array([eta_m[0] - x[6] - x[1], eta_m[1] - x[7] - x[3], wrap_angle(eta_m[2] - x[8] - x[5])])
+        PHt, S = k(K.pht)(P)
+        np.testing.assert_allclose(PHt, P @ f.H.T, rtol=1e-15)
+        for r0, r1 in ((0, 3), (2, 3), (0, 2)):
+            xa, Pa, nis, dof = k(K.correct)(md, x, P, PHt, S, r0, r1, y)
+            H, Rr, yr = f.H[r0:r1], R[r0:r1, r0:r1], y[r0:r1]
+            Sr = H @ P @ H.T + Rr
+            Kg = P @ H.T @ np.linalg.inv(Sr)
+            xb = x + Kg @ yr
+            xb[8] = wrap_angle(float(xb[8]))
+            IKH = np.eye(f.n) - Kg @ H
+            Pb = IKH @ P @ IKH.T + Kg @ Rr @ Kg.T
             np.testing.assert_allclose(xa, xb, rtol=1e-12, atol=1e-15)
             np.testing.assert_allclose(Pa, Pb, rtol=0, atol=1e-12 * np.abs(P).max())
             np.testing.assert_allclose(np.diag(Pa), np.diag(Pb), rtol=1e-9)
-        # heading alone from the 3rd column of P H^T only (the step's path): the same floats
-        st_a, st_h = {}, {}
-        xa, Pa = f._correct(xl, P, PHt, S, [2], y, st_a)
-        xh, Ph = f._correct_head(xl, P, P[:, 8] + P[:, 5], S[2][2], y, st_h)
-        assert xh == xa and np.array_equal(Ph, Pa) and st_h == st_a
-        assert np.array_equal(P[:, 8] + P[:, 5], PHt[:, 2])
-        f.step(eta_m, (k + 2) // 2, k + 1, rng.uniform(-3.0, 3.0, 3), alpha)
+            assert dof == r1 - r0 and nis == pytest.approx(float(yr @ np.linalg.solve(Sr, yr)), rel=1e-10)
+        xa, Pa, nis_a, _ = k(K.correct)(md, x, P, PHt, S, 2, 3, y)
+        xh, Ph, nis_h, _ = k(K.correct_head)(md, x, P, P[:, 8] + P[:, 5], S[2, 2], y[2])
+        assert np.array_equal(xh, xa) and np.array_equal(Ph, Pa) and nis_h == nis_a
+        f.step(eta_m, (j + 2) // 2, j + 1, rng.uniform(-3.0, 3.0, 3), alpha)
 
 
-def test_thrust_matrix_on_floats_is_the_array_formula():
-    """T(alpha) as plain floats (_thrust_l, the step's path) is thrust_matrix bit for bit:
-    azimuths, a fixed thruster at its alpha0 and failed thrusters' zero columns."""
-    from fmus.mr_ekf.ekf import MrEkf
+@_BOTH
+def test_thrust_matrix_kernel_is_the_array_formula(plain):
+    """kernels.thrust_matrix is fmus.common.geometry.thruster_matrix (6) bit for bit: azimuths, a
+    fixed thruster at its alpha0 and failed thrusters' zero columns."""
+    from fmus.common.geometry import thruster_matrix
+    from fmus.common.vessel import Thruster, VesselParams
+    from fmus.mr_ekf import kernels as K
+    from fmus.mr_ekf.ekf import EkfParams, MrEkf
+    from tests.ekf_reference import kernel_records
 
-    fixed = MrEkf()
-    fixed._az_l, fixed._alpha0_l = [True, True, False], [0.0, 0.0, 1.3]  # a fixed bow thruster at 1.3 rad
+    v = VesselParams(thrusters=[Thruster(-0.8, 0.1, 20.0, True, 0.0), Thruster(-0.8, -0.1, 20.0, True, 0.0),
+                                Thruster(0.6, 0.0, 10.0, False, 1.3)])  # a fixed bow thruster at 1.3 rad
     rng = np.random.default_rng(3)
-    for f in (MrEkf(), fixed):
+    for f in (MrEkf(), MrEkf(EkfParams(vessel=v))):
+        k, md = kernel_records(f, compiled=not plain)
+        az, a0 = f.p.vessel.azimuth, f.p.vessel.alpha0
         for _ in range(100):
             al = rng.uniform(-4.0, 4.0, 3)
             fl = rng.random(3) < 0.3
-            assert np.array_equal(np.array(f._thrust_l(al.tolist(), fl.tolist())), f.thrust_matrix(al, fl))
+            want = thruster_matrix(np.where(az, al, a0), f.p.vessel.x, f.p.vessel.y) * ~fl
+            assert np.array_equal(k(K.thrust_matrix)(md, al, fl), want)
 
 
 def test_filter_step_takes_lists_and_arrays_alike():

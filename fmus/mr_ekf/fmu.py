@@ -224,13 +224,13 @@ class MrEkfFmu(FmuAdapter):
         diag = m.P.diagonal()
         dg = diag.tolist()
         wid = self.wave_id
+        st = m.status_l  # innovation (3), nis, nis_dof, nis_pos, nis_head, then the gate's counters
         return (
             x[6:9] + x[i_nu:] + [x[1], x[3], x[5]] + x[9:i_nu] + [0.0] * (MAX_THRUSTERS - m.nt)
-            # _innov_l: a new list at every change, never modified in place (the copy of innov_l
-            # is not needed for a concatenation); add.reduce is what ndarray.sum calls
-            + m._innov_l + [m.nis, m.nis_dof, m.nis_pos, m.nis_head, float(_add_reduce(diag))]
+            # add.reduce is what ndarray.sum calls
+            + [*st[0:7], float(_add_reduce(diag))]
             + dg[6:9] + dg[i_nu:]
-            + [m.pos_updates, m.head_updates, m.pos_rejected, m.head_rejected, m.reacquired]
+            + [*st[7:12]]  # pos_updates, head_updates, pos_rejected, head_rejected, reacquired
             + ([wid.runs, wid.updates, wid.refusals] if wid is not None else [0, 0, 0])
             + m.wave_params_l  # = _wave_id_values(wid, m), without three tolist() per step
         )

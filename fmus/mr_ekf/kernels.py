@@ -1,23 +1,35 @@
-"""Compiled kernels of the MR-EKF step (:meth:`.ekf.MrEkf.step`), for numba.
+"""The MR-EKF's step: measurement update with its innovation gate, then prediction (paper Sec. 3).
 
-The same equations as the interpreted path of :mod:`.ekf`, which stays the reference
-(tests/test_ekf_jit.py runs both on the same inputs): ``filter_step`` is one call per
-filter step: the measurement update with its innovation gate (:meth:`.ekf.MrEkf._update`,
-``_correct``, ``_correct_head``), then k predictions (:meth:`.ekf.MrEkf._predict_l`:
-the Van Loan template fill, the exponential of :func:`.ekf._expm_vl_rows`,
-P+ = Phi P Phi^T + Q_D and the state increment), the symmetrisation of P and the
-finiteness test; the filter calls it through ``filter_step_pool``, which takes its constant
-and scratch arrays as views of two pools (fewer arrays to unbox per call). Without numba
-(:mod:`..common.jit`) these are plain Python functions (correct, but slow: the filter then
-takes its own interpreted path).
+The one implementation of the filter's equations. :class:`.ekf.MrEkf` holds the state and
+calls :func:`filter_step` once per filter step: compiled by numba where it is usable
+(:mod:`..common.jit`), otherwise the same source runs as plain Python (``filter_step.py_func``).
 
-Rules of this file: a kernel calls only kernels of this file (the compiled cache is keyed
-by this file's content alone), takes numpy arrays and scalars, never lists. The constants
-below are copies of :mod:`.ekf`'s (the tests check that they are equal).
+Symbols (Fossen 2011, ch. 2; paper (2)-(9)): eta = [n, e, psi] (m, m, rad) earth-fixed,
+nu = [u, v, r] (m/s, m/s, rad/s) body-fixed, tau = [X, Y, N] (N, N, N.m), R(psi) the rotation
+of (2), M and D the mass and damping matrices of (8), T(alpha) the thruster configuration (6),
+u the thrust per thruster (N), b the earth-fixed bias (N, N, N.m) with tau_env = +R(psi)^T b,
+d the thruster disturbance (7) (N), xi the wave states of (4).
 
-State layout as in :class:`.ekf.MrEkf` (n = 15 + nt): xi 0:6, eta_LF 6:9, b 9:12,
-d 12:12+nt, nu_LF 12+nt:15+nt. LF block z = x[6:], nl = 9 + nt entries, m = nl + 1
-with the augmented constant 1 of :meth:`.ekf.MrEkf.discretize_lf`.
+State x (n = 15 + nt entries, nt thrusters)::
+
+    x = [xi (0:6), eta_LF (6:9), b (9:12), d (12:12+nt), nu_LF (12+nt:15+nt)]
+
+Its low-frequency (LF) block z = x[6:] = [eta, b, d, nu] has nl = 9 + nt entries; the wave
+block xi is linear and decoupled from it (its discretisation is constant, see :data:`MODEL`).
+
+Data: the filter's constants are one record of :data:`MODEL`, its gate counters, statistics,
+sample counters and failure flags one record of :data:`STATUS`; each is a 1-element numpy
+structured array (``np.zeros(1, dtype)``), read in a kernel as ``r = arr[0]; r.field``. Where
+the kernels are interpreted the caller passes the same buffers viewed as ``np.recarray`` (so
+that ``arr[0].field`` works in plain Python); never a recarray to compiled code (slower to
+unbox). Thruster fields have MAX_THRUSTERS entries, of which the first nt are used, so that the
+types, hence the compiled code, are the same for every vessel.
+
+Rules of this file: a kernel calls only kernels of this file (the compiled cache is keyed by
+this file's content) and takes numpy arrays, records and scalars, never lists. Entry-wise work
+on matrices is written as loops: compiled, numpy's array expressions on these sizes (18 to 32)
+cost 1.3 to 3.5 times as much (an allocation and a broadcasting loop each), while the matrix
+products stay BLAS (np.dot).
 """
 from __future__ import annotations
 
@@ -26,25 +38,62 @@ import math
 import numpy as np
 
 from ..common.jit import njit
+from ..common.vessel import MAX_THRUSTERS
 
 TWO_PI = 2.0 * math.pi
-#: Taylor degree 12 with scaling, blocks of 4 (:func:`.ekf.expm_ps`): ||Z||_1 <= 0.5 after scaling
+#: Taylor degree 12 with scaling, blocks of 4 (:func:`expm_ps`): ||Z||_1 <= 0.5 after scaling
 PS_THETA = 0.5
 PS_COEF = np.array([[1.0 / math.factorial(4 * j + i) for i in range(4)] for j in range(3)])
-#: Taylor degree 8 without scaling, blocks of 3 (:func:`.ekf.expm_vl`), while ||W||_inf <= 0.2
+#: Taylor degree 8 without scaling, blocks of 3 (:func:`expm_vl_rows`), while ||W||_inf <= 0.2
 VL_THETA = 0.2
 VL_COEF = np.array([[1.0 / math.factorial(3 * j + i) for i in range(3)] for j in range(3)])
-#: index of x
+#: indices of x: xi_6 (the heading's wave state), eta_LF, psi, b
 I_XI6, I_ETA, I_PSI, I_B = 5, 6, 8, 9
-#: slots of the gate's counters (int64) in update: the MrEkf attributes of the same names
-C_POS_UPDATES, C_HEAD_UPDATES, C_POS_REJECTED, C_HEAD_REJECTED = 0, 1, 2, 3
-C_POS_CONSEC, C_HEAD_CONSEC, C_REACQUIRED = 4, 5, 6
-#: ... and of its statistics (float64): innovation (n m, e m, psi rad), nis_pos, nis_head
-F_INNOV, F_NIS_POS, F_NIS_HEAD = 0, 3, 4
-#: slots of ``par``: R diagonal (m^2, m^2, rad^2), chi-square gates (0 disables)
-P_R0, P_R1, P_R2, P_GATE_POS, P_GATE_HEAD = 0, 1, 2, 3, 4
-#: rows of ``thr`` (one column per thruster): f_max (N), x (m), y (m), alpha0 (rad), azimuth (1/0)
-T_FMAX, T_X, T_Y, T_ALPHA0, T_AZ = 0, 1, 2, 3, 4
+
+_NT = MAX_THRUSTERS
+#: the filter's constants (built by :meth:`.ekf.MrEkf._build_model`; rebuilt with the wave model)
+MODEL = np.dtype([
+    ("nt", "i8"),  # number of thrusters (1)
+    ("dt", "f8"),  # filter period Ts of (11) (s)
+    ("Minv", "f8", (3, 3)),  # M^-1 of (8) (1/kg, 1/kg, 1/(kg.m^2), off-diagonal mixed)
+    ("D", "f8", (3, 3)),  # linear damping D of (8) (kg/s, kg/s, kg.m^2/s, off-diagonal mixed)
+    ("MinvD", "f8", (3, 3)),  # M^-1 D (1/s, off-diagonal mixed)
+    ("G_nu", "f8", (3, 3)),  # noise intensity of nu_dot: E_nu Q_nu E_nu^T, E_nu = M^-1 of (9) (m^2/s^3, rad^2/s^3)
+    ("q_b", "f8", (3,)),  # intensity Q_b of the bias random walk (3) (N^2/s, N^2/s, N^2.m^2/s)
+    ("q_d", "f8", (_NT,)),  # intensity Q_d of the thruster-disturbance random walk (7) (N^2/s)
+    ("p0_d", "f8", (_NT,)),  # initial variance of d, given again to a restored thruster (N^2)
+    ("f_max", "f8", (_NT,)),  # thrust limit (N): u is clipped to +-f_max
+    ("lx", "f8", (_NT,)),  # thruster position, body x (m)
+    ("ly", "f8", (_NT,)),  # thruster position, body y (m)
+    ("alpha0", "f8", (_NT,)),  # azimuth of a fixed thruster (rad)
+    ("azimuth", "f8", (_NT,)),  # 1: azimuthing (alpha from the input), 0: fixed at alpha0
+    ("Phi_w", "f8", (6, 6)),  # transition matrix of the wave block (4) over dt (1)
+    ("Q_w", "f8", (6, 6)),  # discrete process noise of the wave block over dt (m^2, rad^2)
+    ("R", "f8", (3,)),  # measurement noise variances, n, e, psi (m^2, m^2, rad^2)
+    ("gate_pos", "f8"),  # chi-square gate on a position fix's NIS, 2 dof (1); 0 disables
+    ("gate_head", "f8"),  # chi-square gate on a heading sample's NIS, 1 dof (1); 0 disables
+    ("reacquire", "i8"),  # consecutive refusals after which a sensor is re-acquired (1); 0 never
+], align=True)
+#: what the filter carries from step to step besides x and P (copied by the caller per step)
+STATUS = np.dtype([
+    ("innov_n", "f8"),  # innovation of the last position fix, north, accepted or not (m)
+    ("innov_e", "f8"),  # ... east (m)
+    ("innov_psi", "f8"),  # innovation of the last heading sample, wrapped (rad)
+    ("nis", "f8"),  # NIS of this step's accepted update, 0 if none (1)
+    ("nis_dof", "i8"),  # channels in this step's accepted update, 0..3 (1)
+    ("nis_pos", "f8"),  # NIS of the last position fix, the gate statistic (1)
+    ("nis_head", "f8"),  # NIS of the last heading sample (1)
+    ("pos_updates", "i8"),  # position updates done (1)
+    ("head_updates", "i8"),  # heading updates done (1)
+    ("pos_rejected", "i8"),  # position fixes refused by the gate (1)
+    ("head_rejected", "i8"),  # heading samples refused by the gate (1)
+    ("reacquired", "i8"),  # re-acquisitions after ``reacquire`` refusals in a row (1)
+    ("pos_consec", "i8"),  # consecutive refusals of position (1)
+    ("head_consec", "i8"),  # consecutive refusals of heading (1)
+    ("last_pos_count", "i8"),  # position sample counter at the last step (1)
+    ("last_head_count", "i8"),  # heading sample counter at the last step (1)
+    ("failed", "i8", (_NT,)),  # 1: thruster known failed, its u and d removed from the model (1)
+], align=True)
 
 
 @njit
@@ -57,15 +106,17 @@ def wrap_angle(a):
 
 
 # ---------------------------------------------------------------------------
-# Matrix exponential (.ekf.expm_ps, .ekf._expm_vl_rows)
+# Matrix exponential
 # ---------------------------------------------------------------------------
 @njit
 def expm_ps(Z):
-    """exp(Z): scaling and squaring, degree-12 Taylor by Paterson-Stockmeyer (:func:`.ekf.expm_ps`;
-    Moler & Van Loan 2003 methods 1 and 3, Higham 2008 sec. 4.4.3); ||Z||_1 <= 0.5 after
-    scaling, truncation error below 3e-14 relative."""
+    """exp(Z) by scaling and squaring with a degree-12 Taylor polynomial evaluated by
+    Paterson-Stockmeyer, p(Z) = B0 + Z^4 (B1 + Z^4 B2), B_j = sum_i Z^i / (4j+i)!, i < 4
+    (Moler & Van Loan 2003, "Nineteen dubious ways...", methods 1 and 3; Higham 2008,
+    Functions of Matrices, sec. 4.4.3). After scaling ||Z||_1 <= 0.5, so the truncation
+    error is below 0.5^13/13! e^0.5 ~ 3e-14 relative."""
     n = Z.shape[0]
-    nrm = 0.0  # 1-norm: largest column sum
+    nrm = 0.0  # the 1-norm: largest column sum
     for j in range(n):
         c = 0.0
         for i in range(n):
@@ -73,21 +124,21 @@ def expm_ps(Z):
         nrm = max(nrm, c)
     s = 0
     if nrm > PS_THETA:
-        if not math.isfinite(nrm):  # as int(math.ceil(inf)) in the interpreted path
+        if not math.isfinite(nrm):
             raise OverflowError("cannot convert float infinity to integer")
         s = int(math.ceil(math.log2(nrm / PS_THETA)))
         Z = Z * (0.5 ** s)
     Z2 = np.dot(Z, Z)
     Z3 = np.dot(Z2, Z)
     Z4 = np.dot(Z2, Z2)
-    B = np.empty((3, n, n))  # B_j = sum_i Z^i / (4j+i)!, i < 4
+    B = np.empty((3, n, n))
     for j in range(3):
         c0, c1, c2, c3 = PS_COEF[j, 0], PS_COEF[j, 1], PS_COEF[j, 2], PS_COEF[j, 3]
         for i in range(n):
-            for q in range(n):
-                B[j, i, q] = c1 * Z[i, q] + c2 * Z2[i, q] + c3 * Z3[i, q]
+            for l in range(n):
+                B[j, i, l] = c1 * Z[i, l] + c2 * Z2[i, l] + c3 * Z3[i, l]
             B[j, i, i] += c0
-    E = np.dot(Z4, B[2])  # E = B0 + Z4 (B1 + Z4 B2)
+    E = np.dot(Z4, B[2])
     E += B[1]
     E = np.dot(Z4, E)
     E += B[0]
@@ -97,18 +148,22 @@ def expm_ps(Z):
 
 
 @njit
-def expm_vl_rows(W, r0, W2, W3):
-    """Rows r0: of exp(W) (:func:`.ekf._expm_vl_rows`): the degree-8 Taylor polynomial by
-    Paterson-Stockmeyer, p(W) = B0 + (B1 + B2 W^3) W^3 with B_j = sum_i W^i / (3j+i)!, i < 3,
-    only rows r0: of the B_j entering the two last products, while theta = ||W||_inf <= 0.2
-    (error bound theta^9 / 9! / (1 - theta/10) <= 1.5e-12, Higham 2008 Thm 4.8, see
-    :func:`.ekf.expm_vl`); otherwise :func:`expm_ps`. W2, W3: scratch (n x n) for W^2, W^3.
-    The products by BLAS (np.dot): at n = 26 faster than loops, even ones that skip the
-    template's zeros (about 87 % of it), whether by a test per entry or over index arrays of
-    its fixed pattern built once (8 times fewer multiply-adds, no fewer instructions; measured,
-    docs/PERFORMANCE.md, fifth and sixth passes)."""
+def expm_vl_rows(W, r0):
+    """Rows r0: of exp(W) for the filter's Van Loan matrix, kept transposed (W = Z^T, see
+    :func:`van_loan_matrix`): the degree-8 Taylor polynomial by Paterson-Stockmeyer,
+    p(W) = B0 + (B1 + B2 W^3) W^3 with B_j = sum_i W^i / (3j+i)!, i < 3, only rows r0: of the
+    B_j entering the two last products, while theta = ||W||_inf <= 0.2; otherwise
+    :func:`expm_ps` (||Z dt|| ~ 0.15 at Ts = 0.1 s).
+
+    Error bound (Higham 2008, Thm 4.8; Moler & Van Loan 2003 eq. (1.5)):
+    ||exp(W) - T_8(W)|| <= theta^9 / 9! / (1 - theta / 10) <= 1.5e-12 for theta <= 0.2. For
+    the Van Loan block F12 = sum_k Y_k / k!, ||Y_k|| <= k ||G dt|| a^(k-1) with
+    a = ||A dt|| <= theta, so its truncation error relative to ||G dt|| is <= a^8 / 8! e^a
+    <= 8e-11: Q_D to 1e-10 relative per step at worst (tests/test_perf_fastpaths.py compares
+    with scipy.linalg.expm). The products by BLAS (np.dot): at this size faster than loops,
+    even ones that skip the matrix's zeros."""
     n = W.shape[0]
-    nrm = 0.0  # inf-norm: largest row sum
+    nrm = 0.0  # the inf-norm of W (the 1-norm of Z): largest row sum
     for i in range(n):
         r = 0.0
         for j in range(n):
@@ -116,8 +171,8 @@ def expm_vl_rows(W, r0, W2, W3):
         nrm = max(nrm, r)
     if nrm > VL_THETA:
         return expm_ps(W)[r0:].copy()
-    np.dot(W, W, W2)
-    np.dot(W2, W, W3)
+    W2 = np.dot(W, W)
+    W3 = np.dot(W2, W)
     q = n - r0
     B = np.empty((3, q, n))
     for j in range(3):
@@ -134,46 +189,60 @@ def expm_vl_rows(W, r0, W2, W3):
 
 
 # ---------------------------------------------------------------------------
-# Prediction (.ekf.MrEkf._predict_l, _set_thrust, _thrust_l)
+# Prediction: (9) linearised (10), discretised exactly (11)
 # ---------------------------------------------------------------------------
 @njit
-def thrust_terms(alpha, failed, thr, Minv, dt, T, MT):
-    """T(alpha) of (6) into T (3 x nt): column i [cos a_i, sin a_i, x_i sin a_i - y_i cos a_i],
-    a fixed thruster at its alpha0, zero for a failed one; and -dt M^-1 T(alpha) into MT
-    (3 x nt), the d nu_dot / d d block of (10) by (7), summed as :meth:`.ekf.MrEkf._set_thrust`."""
-    nt = T.shape[1]
+def thrust_matrix(md, alpha, failed):
+    """T(alpha) of (6), 3 x nt: column i = [cos a_i, sin a_i, x_i sin a_i - y_i cos a_i], a
+    fixed thruster at its alpha0, a failed thruster's column zero (its u and d have no effect)."""
+    nt = md.nt
+    T = np.zeros((3, nt))
     for i in range(nt):
-        a = alpha[i] if thr[T_AZ, i] != 0.0 else thr[T_ALPHA0, i]
-        if failed[i]:
-            T[0, i] = T[1, i] = T[2, i] = 0.0
-        else:
+        if not failed[i]:
+            a = alpha[i] if md.azimuth[i] != 0.0 else md.alpha0[i]
             c, s = math.cos(a), math.sin(a)
-            T[0, i], T[1, i], T[2, i] = c, s, thr[T_X, i] * s - thr[T_Y, i] * c
-    for r in range(3):
-        m0, m1, m2 = -dt * Minv[r, 0], -dt * Minv[r, 1], -dt * Minv[r, 2]
-        for i in range(nt):
-            MT[r, i] = m0 * T[0, i] + m1 * T[1, i] + m2 * T[2, i]
+            T[0, i], T[1, i], T[2, i] = c, s, md.lx[i] * s - md.ly[i] * c
+    return T
 
 
 @njit
-def predict(x, P, uu, T, MT, Minv, D, dt, W, W2, W3, widx, Phi, Qf):
-    """One prediction over dt: x+ = [Phi_w xi; z + int_0^dt e^{A s} ds f(z)] and
-    P+ = Phi P Phi^T + Q_D, Phi and Q_D by the exact ZOH / Van Loan (1978) discretisation
-    of (10)-(11) linearised at x (:meth:`.ekf.MrEkf._predict_l`, whose template W = Z^T,
-    flat indices widx and constant blocks of Phi and Qf come from :meth:`.ekf.MrEkf._prepare`).
-    uu: thrust u (N) per thruster, clipped, 0 if failed. Returns (x+, P+), new arrays; W's
-    state entries and the LF blocks of Phi and Qf are overwritten (scratch, as there)."""
-    n = x.shape[0]
-    nt = T.shape[1]
-    nl = n - 6
+def set_entry(W, m, i, j, v, dt):
+    """Entry A_a[i, j] = v of the augmented LF matrix into the Van Loan matrix W = Z^T,
+    Z = [[-A_a, G_a], [0, A_a^T]] dt: Z[i, j] = -dt v and Z[m + j, m + i] = dt v."""
+    W[j, i] = -dt * v
+    W[m + i, m + j] = -(-dt * v)
+
+
+@njit
+def van_loan_matrix(md, x, T, uu, failed):
+    """The Van Loan (1978) matrix of the LF block linearised at x, transposed: W = Z^T with
+    Z = [[-A_a, G_a], [0, A_a^T]] dt, 2m x 2m, m = nl + 1.
+
+    z = [eta, b, d, nu] is augmented with a constant 1 so that the affine drift f(z) is part of
+    the state matrix: A_a = [[A, f], [0, 0]], G_a = diag(G, 0), where
+
+    * f = [R(psi) nu, 0, 0, nu_dot] of (2), (3), (7), (8) with
+      nu_dot = M^-1 (T(alpha) (u + d) + R(psi)^T b - D nu);
+    * A = df/dz, the Jacobian (10): d(R nu)/dpsi = R'(psi) nu, d(R nu)/dnu = R(psi),
+      dnu_dot/dpsi = M^-1 R'(psi)^T b, dnu_dot/db = M^-1 R(psi)^T, dnu_dot/dd = M^-1 T(alpha),
+      dnu_dot/dnu = -M^-1 D;
+    * G = E Q E^T of (9) on z: diag(Q_b, Q_d, M^-1 Q_nu M^-T), Q_d,i = 0 for a failed thruster.
+
+    x: the state; T: T(alpha); uu: thrust u (N) per thruster, clipped, 0 if failed."""
+    nt = md.nt
+    nl = 9 + nt
     m = nl + 1
-    w = 2 * m
-    i_nu = 12 + nt
+    dt = md.dt
+    W = np.zeros((2 * m, 2 * m))
+    Mi, MD = md.Minv, md.MinvD
     psi = x[I_PSI]
     c, s = math.cos(psi), math.sin(psi)
     b0, b1, b2 = x[I_B], x[I_B + 1], x[I_B + 2]
+    i_nu = 12 + nt
     n0, n1, n2 = x[i_nu], x[i_nu + 1], x[i_nu + 2]
+    j_nu = nl - 3  # nu's index in z
     # tau = T (u + d) + R^T b - D nu, (7)-(8) with tau_env = +R^T b; nu_dot = M^-1 tau
+    D = md.D
     t0 = t1 = t2 = 0.0
     for i in range(nt):
         v = uu[i] + x[12 + i]
@@ -183,62 +252,91 @@ def predict(x, P, uu, T, MT, Minv, D, dt, W, W2, W3, widx, Phi, Qf):
     t0 += (c * b0 + s * b1) - (D[0, 0] * n0 + D[0, 1] * n1 + D[0, 2] * n2)
     t1 += (c * b1 - s * b0) - (D[1, 0] * n0 + D[1, 1] * n1 + D[1, 2] * n2)
     t2 += b2 - (D[2, 0] * n0 + D[2, 1] * n1 + D[2, 2] * n2)
-    m00, m01, m02 = Minv[0, 0], Minv[0, 1], Minv[0, 2]
-    m10, m11, m12 = Minv[1, 0], Minv[1, 1], Minv[1, 2]
-    m20, m21, m22 = Minv[2, 0], Minv[2, 1], Minv[2, 2]
-    f3, f4, f5 = (m00 * t0 + m01 * t1 + m02 * t2, m10 * t0 + m11 * t1 + m12 * t2,
-                  m20 * t0 + m21 * t1 + m22 * t2)
-    w0, w1 = -s * b0 + c * b1, -c * b0 - s * b1  # R'(psi)^T b (its 3rd entry is 0)
-    f0, f1 = c * n0 - s * n1, s * n0 + c * n1  # R(psi) nu, (2)
-    a = (c, -s, s, c,  # R(psi), (2)
-         -s * n0 - c * n1, c * n0 - s * n1,  # d(R nu)/dpsi = R'(psi) nu
-         m00 * w0 + m01 * w1, m10 * w0 + m11 * w1, m20 * w0 + m21 * w1,  # M^-1 R'(psi)^T b
-         m00 * c - m01 * s, m00 * s + m01 * c, m10 * c - m11 * s,  # M^-1 R(psi)^T, columns 1-2
-         m10 * s + m11 * c, m20 * c - m21 * s, m20 * s + m21 * c,
-         f0, f1, n2, f3, f4, f5)  # f_lf = [R nu, 0, 0, nu_dot]
-    # the template's state entries: -dt a, then their transposed copies dt a, then -+dt M^-1 T
-    na = len(a)
-    q = 0
-    for v in a:
-        k = widx[q]
-        W[k // w, k % w] = -dt * v
-        k = widx[na + q]
-        W[k // w, k % w] = -(-dt * v)
-        q += 1
-    nmt = 3 * nt
-    o = 2 * na
-    q = 0
-    for r in range(3):
+    # f: eta_dot = R(psi) nu (2), b_dot = d_dot = 0, nu_dot; the augmented column of A_a
+    f = (c * n0 - s * n1, s * n0 + c * n1, n2,
+         Mi[0, 0] * t0 + Mi[0, 1] * t1 + Mi[0, 2] * t2,
+         Mi[1, 0] * t0 + Mi[1, 1] * t1 + Mi[1, 2] * t2,
+         Mi[2, 0] * t0 + Mi[2, 1] * t1 + Mi[2, 2] * t2)
+    for k in range(3):
+        set_entry(W, m, k, nl, f[k], dt)
+        set_entry(W, m, j_nu + k, nl, f[3 + k], dt)
+    # d(R nu)/dnu = R(psi): rows eta, columns nu
+    set_entry(W, m, 0, j_nu, c, dt)
+    set_entry(W, m, 0, j_nu + 1, -s, dt)
+    set_entry(W, m, 1, j_nu, s, dt)
+    set_entry(W, m, 1, j_nu + 1, c, dt)
+    set_entry(W, m, 2, j_nu + 2, 1.0, dt)
+    # d(R nu)/dpsi = R'(psi) nu (its 3rd entry is 0)
+    set_entry(W, m, 0, 2, -s * n0 - c * n1, dt)
+    set_entry(W, m, 1, 2, c * n0 - s * n1, dt)
+    # d nu_dot/dpsi = M^-1 R'(psi)^T b; R'(psi)^T b = [w0, w1, 0]
+    w0, w1 = -s * b0 + c * b1, -c * b0 - s * b1
+    for k in range(3):
+        set_entry(W, m, j_nu + k, 2, Mi[k, 0] * w0 + Mi[k, 1] * w1, dt)
+        # d nu_dot/db = M^-1 R(psi)^T: columns b_n, b_e, b_psi
+        set_entry(W, m, j_nu + k, 3, Mi[k, 0] * c - Mi[k, 1] * s, dt)
+        set_entry(W, m, j_nu + k, 4, Mi[k, 0] * s + Mi[k, 1] * c, dt)
+        set_entry(W, m, j_nu + k, 5, Mi[k, 2], dt)
+        # d nu_dot/dnu = -M^-1 D
+        for j in range(3):
+            set_entry(W, m, j_nu + k, j_nu + j, -MD[k, j], dt)
+    # d nu_dot/dd = M^-1 T(alpha), (7), summed as -dt M^-1 T
+    for k in range(3):
+        m0, m1, m2 = -dt * Mi[k, 0], -dt * Mi[k, 1], -dt * Mi[k, 2]
         for i in range(nt):
-            k = widx[o + q]
-            W[k // w, k % w] = MT[r, i]
-            k = widx[o + nmt + q]
-            W[k // w, k % w] = -MT[r, i]
-            q += 1
-    F = expm_vl_rows(W, m, W2, W3)  # [F12^T, F22^T] = [F12^T, Phi_a], m x 2m
+            v = m0 * T[0, i] + m1 * T[1, i] + m2 * T[2, i]  # -dt (M^-1 T)[k, i]
+            W[6 + i, j_nu + k] = v
+            W[m + j_nu + k, m + 6 + i] = -v
+    # G dt: Z[i, m + j] = G[i, j] dt is W[m + j, i]
+    for k in range(3):
+        W[m + 3 + k, 3 + k] = md.q_b[k] * dt
+        for j in range(3):
+            W[m + j_nu + j, j_nu + k] = md.G_nu[k, j] * dt
+    for i in range(nt):
+        W[m + 6 + i, 6 + i] = (0.0 if failed[i] else md.q_d[i]) * dt
+    return W
+
+
+@njit
+def predict(md, x, P, T, uu, failed):
+    """One prediction over dt: x+ = [Phi_w xi; z + int_0^dt e^{A s} ds f(z)] and
+    P+ = Phi P Phi^T + Q_D, i.e. the exact ZOH solution of (9) linearised at x (10) and its
+    exact discretisation (11). (11)'s B_D = A_c^-1 (A_D - I) B is impossible (A_c is singular:
+    eta, b, d integrate), so Van Loan (1978): exp(Z) = [[., F12], [0, F22]] with
+    Phi_a = F22^T = [[A_D, dz], [0, 1]] and Q_a = Phi_a F12, whose upper left block is Q_D.
+    One exponential gives A_D, the increment dz and Q_D. The wave block (constant) is
+    md.Phi_w, md.Q_w. Returns (x+, P+), new arrays."""
+    n = x.shape[0]
+    nl = n - 6
+    m = nl + 1
+    F = expm_vl_rows(van_loan_matrix(md, x, T, uu, failed), m)  # [F12^T, F22^T] = [F12^T, Phi_a], m x 2m
+    Phi = np.zeros((n, n))
+    Phi[:6, :6] = md.Phi_w
     Phi[6:, 6:] = F[:nl, m:m + nl]
-    # Q_D = Phi_a F12 (Van Loan 1978), F12 = (rows :nl of F[:, :m])^T
-    Qf[6:, 6:] = np.dot(np.ascontiguousarray(F[:nl, m:]), np.ascontiguousarray(F[:nl, :m]).T)
+    Q = np.zeros((n, n))
+    Q[:6, :6] = md.Q_w
+    Q[6:, 6:] = np.dot(np.ascontiguousarray(F[:nl, m:]), np.ascontiguousarray(F[:nl, :m]).T)  # Phi_a F12
     Pn = np.dot(np.dot(Phi, P), Phi.T)
-    Pn += Qf
+    Pn += Q
     xn = np.empty(n)
-    for i in range(6):  # xi+ = Phi_w xi (the constant wave block)
+    Pw = md.Phi_w
+    for i in range(6):  # xi+ = Phi_w xi
         v = 0.0
         for j in range(6):
-            v += Phi[i, j] * x[j]
+            v += Pw[i, j] * x[j]
         xn[i] = v
-    for i in range(nl):  # z+ = z + dz, dz = last column of Phi_a
+    for i in range(nl):  # z+ = z + dz, dz the last column of Phi_a
         xn[6 + i] = x[6 + i] + F[i, m + nl]
     xn[I_PSI] = wrap_angle(xn[I_PSI])
     return xn, Pn
 
 
 # ---------------------------------------------------------------------------
-# Measurement update (.ekf.MrEkf._update, _correct, _correct_head)
+# Measurement update: (9) at the channels with a new sample, innovation gate
 # ---------------------------------------------------------------------------
 @njit
 def pht(P):
-    """P H^T (n x 3) and S = H P H^T (3 x 3) for H of (9), eta_m = eta_LF + C_w xi: row j of H
+    """P H^T (n x 3) and H P H^T (3 x 3) for H of (9), eta_m = eta_LF + C_w xi: row j of H
     has a 1 at eta_j (6 + j) and at xi_2j (2j + 1), so each entry is a sum of two."""
     n = P.shape[0]
     PHt = np.empty((n, 3))
@@ -253,21 +351,22 @@ def pht(P):
 
 
 @njit
-def s_inverse(S, r0, r1, par):
+def s_inverse(md, S, r0, r1):
     """S^-1 for the rows r0:r1 in use, S = H P H^T + R (1x1 to 3x3, symmetric positive definite
-    since S >= R > 0), by the adjugate as :func:`.ekf._inv_spd_l`."""
+    since S >= R > 0, well conditioned), by the adjugate."""
+    R = md.R
     q = r1 - r0
     Si = np.empty((q, q))
     if q == 1:  # the heading alone (r0 = 2)
-        Si[0, 0] = 1.0 / (S[2, 2] + par[P_R2])
+        Si[0, 0] = 1.0 / (S[2, 2] + R[2])
     elif q == 2:  # position
-        a, b, c, d = S[0, 0] + par[P_R0], S[0, 1], S[1, 0], S[1, 1] + par[P_R1]
+        a, b, c, d = S[0, 0] + R[0], S[0, 1], S[1, 0], S[1, 1] + R[1]
         det = a * d - b * c
         Si[0, 0], Si[0, 1], Si[1, 0], Si[1, 1] = d / det, -b / det, -c / det, a / det
     else:
-        a, b, c = S[0, 0] + par[P_R0], S[0, 1], S[0, 2]
-        d, e, f = S[1, 0], S[1, 1] + par[P_R1], S[1, 2]
-        g, h, i = S[2, 0], S[2, 1], S[2, 2] + par[P_R2]
+        a, b, c = S[0, 0] + R[0], S[0, 1], S[0, 2]
+        d, e, f = S[1, 0], S[1, 1] + R[1], S[1, 2]
+        g, h, i = S[2, 0], S[2, 1], S[2, 2] + R[2]
         A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
         det = a * A + b * B + c * C
         a01, a02, a12 = c * h - b * i, b * f - c * e, c * d - a * f
@@ -279,13 +378,14 @@ def s_inverse(S, r0, r1, par):
 
 
 @njit
-def correct(x, P, PHt, S, r0, r1, y, par):
+def correct(md, x, P, PHt, S, r0, r1, y):
     """Kalman correction with the rows r0:r1 of H (0-1 position, 2 heading):
-    K = P H^T S^-1, x+ = x + K y, P+ = P - K (P H^T)^T, the Joseph form for the optimal gain
-    (Simon 2006 eq. 5.19; :meth:`.ekf.MrEkf._correct`). Returns (x+, P+, nis, its dof)."""
-    n = x.shape[0]
+    K = P H^T S^-1, x+ = x + K y, P+ = P - K (P H^T)^T. For the optimal gain this is the Joseph
+    form (I-KH) P (I-KH)^T + K R K^T (Simon 2006, eq. 5.19) expanded: it equals
+    P - K H P - P H^T K^T + K S K^T, and K S = P H^T (tests/ekf_reference.py has the Joseph
+    form). Returns (x+, P+, nis, its dof)."""
     q = r1 - r0
-    Si = s_inverse(S, r0, r1, par)
+    Si = s_inverse(md, S, r0, r1)
     Sy = np.empty(q)  # S^-1 y
     nis = 0.0
     for i in range(q):
@@ -295,6 +395,7 @@ def correct(x, P, PHt, S, r0, r1, y, par):
         Sy[i] = v
         nis += y[r0 + i] * v
     # [K, K y] = P H^T [S^-1, S^-1 y] with the rows in use; x + K y; P - K (P H^T)^T
+    n = x.shape[0]
     K = np.empty((n, q))
     xn = np.empty(n)
     for i in range(n):
@@ -306,7 +407,6 @@ def correct(x, P, PHt, S, r0, r1, y, par):
             K[i, col] = v
             ky += PHt[i, r0 + col] * Sy[col]
         xn[i] = x[i] + ky
-    xn[I_PSI] = wrap_angle(xn[I_PSI])
     Pn = np.empty((n, n))
     for i in range(n):
         for l in range(n):
@@ -314,15 +414,16 @@ def correct(x, P, PHt, S, r0, r1, y, par):
             for j in range(q):
                 v += K[i, j] * PHt[l, r0 + j]
             Pn[i, l] = P[i, l] - v
+    xn[I_PSI] = wrap_angle(xn[I_PSI])
     return xn, Pn, nis, q
 
 
 @njit
-def correct_head(x, P, ph, s22, y2, par):
+def correct_head(md, x, P, ph, s22, y2):
     """:func:`correct` for the heading alone from ph = P H_3^T (the 3rd column of P H^T) and
-    s22 = H_3 P H_3^T: K = ph / S, K (P H^T)^T = K ph^T (:meth:`.ekf.MrEkf._correct_head`)."""
+    s22 = H_3 P H_3^T: S = s22 + R_psi is a scalar, K = ph / S, K (P H^T)^T = K ph^T."""
     n = x.shape[0]
-    si = 1.0 / (s22 + par[P_R2])
+    si = 1.0 / (s22 + md.R[2])
     sy = si * y2  # S^-1 y
     xn = np.empty(n)
     Pn = np.empty((n, n))
@@ -336,40 +437,53 @@ def correct_head(x, P, ph, s22, y2, par):
 
 
 @njit
-def gate(nis, threshold, reacquire, cnt, i_updates, i_rejected, i_consec):
-    """The innovation gate of one sensor (:meth:`.ekf.MrEkf._update`), its counters (slots of
-    cnt) updated: returns (use the sample, inflate the prior first). Used when its NIS is
-    within the chi-square threshold (0 disables the gate) or it is the sensor's first sample
-    (the prior is a guess, not data); after ``reacquire`` consecutive refusals (0: never)
-    the filter, not the sensor, is presumed wrong: re-acquired with inflation."""
+def gate(st, nis, threshold, reacquire, head):
+    """The innovation gate of one sensor (position, or heading if ``head``), its counters in the
+    status record st updated: returns (use the sample, inflate the prior first). A sample is
+    used when its NIS is within the chi-square threshold (0 disables the gate) or it is the
+    sensor's first (the prior eta0, P0 is a guess, not data); after ``reacquire`` consecutive
+    refusals (0: never) the filter, not the sensor, is presumed wrong (a lasting offset, not an
+    outlier): the sample is used after covariance inflation (Simon 2006, sec. 7.4)."""
+    updates = st.head_updates if head else st.pos_updates
+    consec = st.head_consec if head else st.pos_consec
     inflate = False
-    if threshold <= 0 or nis <= threshold or cnt[i_updates] == 0:
+    if threshold <= 0 or nis <= threshold or updates == 0:
         pass
-    elif 0 < reacquire <= cnt[i_consec]:
+    elif 0 < reacquire <= consec:
         inflate = True
-        cnt[C_REACQUIRED] += 1
+        st.reacquired += 1
     else:
-        cnt[i_rejected] += 1
-        cnt[i_consec] += 1
+        if head:
+            st.head_rejected += 1
+            st.head_consec += 1
+        else:
+            st.pos_rejected += 1
+            st.pos_consec += 1
         return False, False
-    cnt[i_updates] += 1
-    cnt[i_consec] = 0
+    if head:
+        st.head_updates += 1
+        st.head_consec = 0
+    else:
+        st.pos_updates += 1
+        st.pos_consec = 0
     return True, inflate
 
 
 @njit
-def update(x, P, em, pos_new, head_new, par, reacquire, cnt, fst):
-    """Measurement update at t with the channels that have a new sample (multirate delta
-    functions, H_k = Delta_k H) and the innovation gate of :meth:`.ekf.MrEkf._update`: a
-    chi-square test per sensor on the prior S = H P H^T + R, re-acquisition by covariance
-    inflation (P_ii += y_i^2, Simon 2006 sec. 7.4) after ``reacquire`` refusals in a row.
-    cnt, fst: the gate's counters and statistics (slots C_*, F_*), updated in place.
-    Returns (x+, P+, nis, its dof); x and P are not modified."""
+def update(md, st, x, P, eta_m, pos_new, head_new):
+    """Measurement update at t with the channels that have a new sample: the multirate "delta
+    functions" H_k = Delta_k H (Benetazzo et al. 2012), position rows (n, e) and/or the heading
+    row. Innovation gate: a chi-square test per sensor on the *prior* S = H P H^T + R (so a P
+    grown by a dropout widens it); re-acquisition inflates the prior variance of the measured
+    states by the squared innovation (P_ii += y_i^2) and uses the sample. The status record st
+    (counters, innovation, NIS) is updated in place. Returns (x+, P+, nis, its dof); x and P
+    are not modified."""
     # (9): predicted measurement eta_LF + C_w xi; heading innovation wrapped to (-pi, pi]
     y = np.empty(3)
-    y[0] = em[0] - x[I_ETA] - x[1]
-    y[1] = em[1] - x[I_ETA + 1] - x[3]
-    y[2] = wrap_angle(em[2] - x[I_PSI] - x[I_XI6])
+    y[0] = eta_m[0] - x[I_ETA] - x[1]
+    y[1] = eta_m[1] - x[I_ETA + 1] - x[3]
+    y[2] = wrap_angle(eta_m[2] - x[I_PSI] - x[I_XI6])
+    R = md.R
     if pos_new:
         PHt, S = pht(P)
         s22 = S[2, 2]
@@ -378,19 +492,15 @@ def update(x, P, em, pos_new, head_new, par, reacquire, cnt, fst):
         s22 = ph[I_PSI] + ph[I_XI6]
     use_pos = use_head = inflate_pos = inflate_head = False
     if pos_new:
-        fst[F_INNOV], fst[F_INNOV + 1] = y[0], y[1]
-        a, bb, d = S[0, 0] + par[P_R0], S[0, 1], S[1, 1] + par[P_R1]
+        st.innov_n, st.innov_e = y[0], y[1]
+        a, bb, d = S[0, 0] + R[0], S[0, 1], S[1, 1] + R[1]
         det = a * d - bb * bb
-        nis_p = (d * y[0] * y[0] - 2.0 * bb * y[0] * y[1] + a * y[1] * y[1]) / det
-        fst[F_NIS_POS] = nis_p
-        use_pos, inflate_pos = gate(nis_p, par[P_GATE_POS], reacquire, cnt, C_POS_UPDATES, C_POS_REJECTED,
-                                    C_POS_CONSEC)
+        st.nis_pos = (d * y[0] * y[0] - 2.0 * bb * y[0] * y[1] + a * y[1] * y[1]) / det
+        use_pos, inflate_pos = gate(st, st.nis_pos, md.gate_pos, md.reacquire, False)
     if head_new:
-        fst[F_INNOV + 2] = y[2]
-        nis_h = y[2] * y[2] / (s22 + par[P_R2])
-        fst[F_NIS_HEAD] = nis_h
-        use_head, inflate_head = gate(nis_h, par[P_GATE_HEAD], reacquire, cnt, C_HEAD_UPDATES, C_HEAD_REJECTED,
-                                      C_HEAD_CONSEC)
+        st.innov_psi = y[2]
+        st.nis_head = y[2] * y[2] / (s22 + R[2])
+        use_head, inflate_head = gate(st, st.nis_head, md.gate_head, md.reacquire, True)
     if not (use_pos or use_head):
         return x, P, 0.0, 0
     if inflate_pos or inflate_head:  # re-acquisition: the prior variance inflated, S anew
@@ -406,46 +516,68 @@ def update(x, P, em, pos_new, head_new, par, reacquire, cnt, fst):
             ph = P[:, I_PSI] + P[:, I_XI6]
             s22 = ph[I_PSI] + ph[I_XI6]
     if not pos_new:
-        return correct_head(x, P, ph, s22, y[2], par)
-    return correct(x, P, PHt, S, 0 if use_pos else 2, 3 if use_head else 2, y, par)
+        return correct_head(md, x, P, ph, s22, y[2])
+    return correct(md, x, P, PHt, S, 0 if use_pos else 2, 3 if use_head else 2, y)
 
 
 # ---------------------------------------------------------------------------
-# The step (.ekf.MrEkf.step after its input checks)
+# The step
 # ---------------------------------------------------------------------------
 @njit
-def filter_step(x, P, x_out, P_out, inp, failed, pos_new, head_new, k,
-                pos_updates, head_updates, pos_rejected, head_rejected, pos_consec, head_consec, reacquired,
-                innov0, innov1, innov2, nis_pos, nis_head,
-                buf, widx, Phi, Qf, dt, par, reacquire, thr, Minv, D):
-    """Steps 2-3 of :meth:`.ekf.MrEkf.step`: the measurement update (if a channel has a new
-    sample), k predictions of dt with the ZOH input, P := (P + P^T) / 2, and the finiteness
-    test. inp: eta_m (m, m, rad), u (N) and alpha (rad) per thruster, checked finite;
-    failed: bool per thruster, already applied to x and P; then the gate's counters and
-    statistics before the step (the MrEkf attributes of the same names).
+def apply_failures(md, st, x, P, failed):
+    """Thruster-failure flags (known to the DP system) that changed since the last step: a newly
+    failed thruster's d is set to 0 with zero variance (it has no effect any more); a restored
+    one restarts from d = 0 with variance P0.d. Returns (x, P), copies if anything changed."""
+    changed = False
+    for i in range(md.nt):
+        f = 1 if failed[i] else 0
+        if f != st.failed[i]:
+            if not changed:
+                x, P = x.copy(), P.copy()
+                changed = True
+            j = 12 + i
+            x[j] = 0.0
+            P[j, :] = 0.0
+            P[:, j] = 0.0
+            if f == 0:
+                P[j, j] = md.p0_d[i]
+            st.failed[i] = f
+    return x, P
 
-    x+ and P+ are written into x_out and P_out, arrays of the caller (numpy's memory: an array
-    allocated by numba's runtime and kept by the model would be freed after numba at the exit
-    of a C host, which crashes it). Returns (finite, the seven counters, the innovation (3),
-    nis_pos, nis_head, nis, nis_dof) in the order of the arguments; x, P are not modified, the
-    scratch buf[1:] (the Van Loan template's state entries), Phi and Qf are."""
-    nt = failed.shape[0]
-    cnt = np.array([pos_updates, head_updates, pos_rejected, head_rejected, pos_consec, head_consec, reacquired])
-    fst = np.array([innov0, innov1, innov2, nis_pos, nis_head])
-    nis, nis_dof = 0.0, 0
+
+@njit
+def filter_step(model, status, x, P, x_out, P_out, inp, failed, pos_count, head_count, k):
+    """One filter step [t, t + k dt] (:meth:`.ekf.MrEkf.step` after its input checks):
+
+    1. thruster-failure flags (:func:`apply_failures`);
+    2. measurement update at t with the channels whose sample counter changed since the last
+       step (:func:`update`);
+    3. k predictions of dt with the ZOH input u(t), alpha(t), u clipped to +-f_max and 0 for a
+       failed thruster (:func:`predict`); then P := (P + P^T) / 2.
+
+    model: a :data:`MODEL` record; status: a :data:`STATUS` record, updated in place (the
+    caller passes a copy and keeps it only if the step succeeds); inp: eta_m (m, m, rad), then
+    u (N) and alpha (rad) per thruster, finite; failed: bool per thruster; pos_count,
+    head_count: the sensors' sample counters; k >= 1. x+ and P+ are written into x_out and P_out,
+    arrays of the caller (numpy's memory: an array allocated by numba's runtime and kept by the
+    model would be freed after numba at the exit of a C host, which crashes it); x and P are
+    not modified. Returns whether x+ and P+ are finite."""
+    md = model[0]
+    st = status[0]
+    nt = md.nt
+    x, P = apply_failures(md, st, x, P, failed)
+    pos_new = pos_count != st.last_pos_count
+    head_new = head_count != st.last_head_count
+    st.last_pos_count, st.last_head_count = pos_count, head_count
+    st.nis, st.nis_dof = 0.0, 0
     if pos_new or head_new:
-        x, P, nis, nis_dof = update(x, P, inp[0:3], pos_new, head_new, par, reacquire, cnt, fst)
-    T = np.empty((3, nt))
-    MT = np.empty((3, nt))
-    thrust_terms(inp[3 + nt:3 + 2 * nt], failed, thr, Minv, dt, T, MT)
-    # what the plant can deliver: u clipped to +-f_max, 0 for a failed thruster
-    uu = np.empty(nt)
+        x, P, st.nis, st.nis_dof = update(md, st, x, P, inp[0:3], pos_new, head_new)
+    T = thrust_matrix(md, inp[3 + nt:3 + 2 * nt], failed)
+    uu = np.empty(nt)  # what the plant can deliver: u clipped to +-f_max, 0 for a failed thruster
     for i in range(nt):
-        cap = thr[T_FMAX, i]
-        uu[i] = 0.0 if failed[i] else min(max(inp[3 + i], -cap), cap)
-    W, W2, W3 = buf[1], buf[2], buf[3]
+        uu[i] = 0.0 if failed[i] else min(max(inp[3 + i], -md.f_max[i]), md.f_max[i])
     for _ in range(k):
-        x, P = predict(x, P, uu, T, MT, Minv, D, dt, W, W2, W3, widx, Phi, Qf)
+        x, P = predict(md, x, P, T, uu, failed)
     n = x.shape[0]
     tot = 0.0
     for i in range(n):
@@ -456,44 +588,4 @@ def filter_step(x, P, x_out, P_out, inp, failed, pos_new, head_new, k,
             v = (P[i, j] + P[j, i]) * 0.5
             P_out[i, j] = v
             tot += v
-    return (math.isfinite(tot), cnt[0], cnt[1], cnt[2], cnt[3], cnt[4], cnt[5], cnt[6],
-            fst[0], fst[1], fst[2], fst[3], fst[4], nis, nis_dof)
-
-
-# ---------------------------------------------------------------------------
-# The step on the model's pool (.ekf.MrEkf._pack): fewer arrays to unbox per call
-# ---------------------------------------------------------------------------
-#: slots of the int pool's header: the offsets in the float pool of par, thr, Minv, D, the
-#: exponential's scratch buf, Phi and Qf, then nt, the Van Loan size w = 2 m, n, and the
-#: offset of widx in the int pool itself (the flat indices of the template's state entries)
-H_PAR, H_THR, H_MINV, H_D, H_BUF, H_PHI, H_QF, H_NT, H_W, H_N, H_WIDX = range(11)
-H_LEN = 11
-
-
-@njit
-def filter_step_pool(fp, ip, x, P, x_out, P_out, inp, failed, pos_new, head_new, k,
-                     pos_updates, head_updates, pos_rejected, head_rejected, pos_consec, head_consec, reacquired,
-                     innov0, innov1, innov2, nis_pos, nis_head, dt, reacquire):
-    """:func:`filter_step` with its constant and scratch arrays taken as views of two pools, a
-    float one (fp: par, thr, Minv, D, buf, Phi, Qf) and an int one (ip: the header H_*, then
-    widx), laid out by :meth:`.ekf.MrEkf._pack`: numba unboxes each array argument of a call
-    (about 0.2 us each, docs/PERFORMANCE.md, sixth pass of the plant), so 8 arrays instead of 14.
-    The same arithmetic (filter_step itself, on the same values); the same result."""
-    nt, w, n = ip[H_NT], ip[H_W], ip[H_N]
-    o = ip[H_THR]
-    thr = fp[o:o + 5 * nt].reshape((5, nt))
-    o = ip[H_MINV]
-    Minv = fp[o:o + 9].reshape((3, 3))
-    o = ip[H_D]
-    D = fp[o:o + 9].reshape((3, 3))
-    o = ip[H_BUF]
-    buf = fp[o:o + 4 * w * w].reshape((4, w, w))
-    o = ip[H_PHI]
-    Phi = fp[o:o + n * n].reshape((n, n))
-    o = ip[H_QF]
-    Qf = fp[o:o + n * n].reshape((n, n))
-    o = ip[H_PAR]
-    return filter_step(x, P, x_out, P_out, inp, failed, pos_new, head_new, k,
-                       pos_updates, head_updates, pos_rejected, head_rejected, pos_consec, head_consec, reacquired,
-                       innov0, innov1, innov2, nis_pos, nis_head,
-                       buf, ip[ip[H_WIDX]:], Phi, Qf, dt, fp[o:o + 5], reacquire, thr, Minv, D)
+    return math.isfinite(tot)
