@@ -8,8 +8,9 @@ Cases (position at 5 Hz, heading at 10 Hz is the default sensor mix):
 * heading update + predict (1 row);
 * position + heading update + predict (3 rows);
 * the default mix (alternating the two above);
-* the pieces: discretisation of the LF block (one 26x26 matrix exponential), and the
-  same with scipy.linalg.expm for comparison;
+* the pieces: one prediction (kernels.predict: the Van Loan matrix, its exponential and the
+  propagation of P), the exponential alone (kernels.expm_vl_rows, 26 x 26), and
+  scipy.linalg.expm of the same matrix for comparison;
 * one FMI cycle: set the inputs that change (eta_m, counters, 3 thrusts), doStep, get
   eta_hat and nu_hat (8 values), through fmpy.
 """
@@ -28,7 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 import scipy.linalg as sla  # noqa: E402
 
-from fmus.mr_ekf.ekf import MrEkf, expm_ps  # noqa: E402
+from fmus.mr_ekf import kernels as K  # noqa: E402
+from fmus.mr_ekf.ekf import MrEkf  # noqa: E402
 from master.system.build import build_fmu  # noqa: E402
 from tests.fmi_util import Fmu  # noqa: E402
 
@@ -58,13 +60,13 @@ def in_process(n, repeat):
             for i in range(n):
                 k += 1
                 if kind == "pred":
-                    pc, hc = 0, 0
+                    pc, hc = f.last_pos_count, f.last_head_count
                 elif kind == "head":
-                    pc, hc = 0, k
+                    pc, hc = f.last_pos_count, k
                 elif kind == "both":
                     pc, hc = k, k
                 else:  # mix: pos every 2nd step, heading every step
-                    pc, hc = k // 2, k
+                    pc, hc = f.last_pos_count + k % 2, k
                 f.step([0.01, -0.01, 0.001], pc, hc, U, ALPHA)
             st["k"] = k
         return go
@@ -72,17 +74,20 @@ def in_process(n, repeat):
     res = {}
     for kind, label in (("pred", "predict only"), ("head", "heading update + predict"),
                         ("both", "position + heading update + predict"), ("mix", "default mix (pos 5 Hz, head 10 Hz)")):
-        f.last_pos_count = f.last_head_count = 0
         res[label] = _time(run(kind), n, repeat)
-    Teff = f.thrust_matrix(ALPHA)
-    G = f._lf_noise(None)
-    f._prepare(Teff, G, 0.1, "bench")
     x, P = f.x.copy(), f.P.copy()
-    res["  of which _predict (expm + P propagation)"] = _time(lambda n: [f._predict(x, P, U, 0.1) for _ in range(n)],
-                                                              n, repeat)
-    Z = f._buf[1].copy()  # the Van Loan template (kept in the exponential's scratch)
-    res["  of which expm_ps(26x26)"] = _time(lambda n: [expm_ps(Z) for _ in range(n)], n, repeat)
-    res["  (scipy.linalg.expm(26x26), for comparison)"] = _time(lambda n: [sla.expm(Z) for _ in range(n)], n, repeat)
+    fl = np.zeros(3, bool)
+    md = f._model[0] if f._jit else f._model.view(np.recarray)[0]
+    kern = (lambda fn: fn) if f._jit else (lambda fn: fn.py_func)
+    T = kern(K.thrust_matrix)(md, ALPHA, fl)
+    W = kern(K.van_loan_matrix)(md, x, T, U, fl)
+    # the pieces on arrays of a compiled caller's kind (a Python call of a compiled kernel that
+    # takes a record element pays for its boxing, which the step does not)
+    predict, expm = kern(K.predict), kern(K.expm_vl_rows)
+    res["  of which predict (Van Loan matrix, expm, P propagation)"] = _time(
+        lambda n: [predict(md, x, P, T, U, fl) for _ in range(n)], n, repeat)
+    res["  of which expm_vl_rows(26x26)"] = _time(lambda n: [expm(W, 13) for _ in range(n)], n, repeat)
+    res["  (scipy.linalg.expm(26x26), for comparison)"] = _time(lambda n: [sla.expm(W) for _ in range(n)], n, repeat)
     return res
 
 
