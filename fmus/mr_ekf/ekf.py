@@ -284,6 +284,7 @@ class MrEkf:
         _load_kernels()
         self.x = x
         self._status = np.zeros(1, _kernels.STATUS)
+        self._status_next = np.zeros(1, _kernels.STATUS)  # the kernel's output buffer (swapped on success)
         self._status_l = self._status.tolist()[0]
         self._set_wave(self.omega0, self.lam, self.sigma)
 
@@ -307,12 +308,14 @@ class MrEkf:
         r["gate_pos"], r["gate_head"], r["reacquire"] = p.gate_pos, p.gate_head, p.gate_reacquire
         self._model = md
 
-    def _views(self, status):
-        """(model, status) as the kernel takes them: the records themselves for compiled code,
-        np.recarray views of them for plain Python (whose records have attribute access)."""
+    def _views(self):
+        """(model, status, status_next) as the kernel takes them: the records themselves for
+        compiled code, np.recarray views of them for plain Python (whose records have attribute
+        access)."""
         if self._jit:
-            return self._model, status
-        return self._model.view(np.recarray), status.view(np.recarray)
+            return self._model, self._status, self._status_next
+        return (self._model.view(np.recarray), self._status.view(np.recarray),
+                self._status_next.view(np.recarray))
 
     # -- wave model --------------------------------------------------------
     def _set_wave(self, omega0, lam, sigma) -> None:
@@ -389,16 +392,15 @@ class MrEkf:
         else:
             fll = np.array(failed, bool).reshape(-1)[:nt].tolist()
         fl = self.failed if fll == self._failed_l else np.array(fll, bool)
-        status = self._status.copy()
         xn, Pn = np.empty(self.n), np.empty((self.n, self.n))
         kern = _kernels.filter_step if self._jit else _kernels.filter_step.py_func
-        md, st = self._views(status)
-        if not kern(md, st, self.x, self.P, xn, Pn, np.array(em + ul + al), fl, int(pos_count), int(head_count), k):
+        if not kern(*self._views(), self.x, self.P, xn, Pn, np.array(em + ul + al), fl, int(pos_count),
+                    int(head_count), k):
             raise FloatingPointError("filter state became non-finite; step refused, state kept")
         # commit
         self.x, self.P = xn, Pn
-        self._status = status
-        self._status_l = status.tolist()[0]
+        self._status, self._status_next = self._status_next, self._status
+        self._status_l = self._status.tolist()[0]
         if fl is not self.failed:
             self.failed, self._failed_l = fl, fll
 

@@ -74,7 +74,7 @@ MODEL = np.dtype([
     ("gate_head", "f8"),  # chi-square gate on a heading sample's NIS, 1 dof (1); 0 disables
     ("reacquire", "i8"),  # consecutive refusals after which a sensor is re-acquired (1); 0 never
 ], align=True)
-#: what the filter carries from step to step besides x and P (copied by the caller per step)
+#: what the filter carries from step to step besides x and P
 STATUS = np.dtype([
     ("innov_n", "f8"),  # innovation of the last position fix, north, accepted or not (m)
     ("innov_e", "f8"),  # ... east (m)
@@ -546,7 +546,7 @@ def apply_failures(md, st, x, P, failed):
 
 
 @njit
-def filter_step(model, status, x, P, x_out, P_out, inp, failed, pos_count, head_count, k):
+def filter_step(model, status, status_out, x, P, x_out, P_out, inp, failed, pos_count, head_count, k):
     """One filter step [t, t + k dt] (:meth:`.ekf.MrEkf.step` after its input checks):
 
     1. thruster-failure flags (:func:`apply_failures`);
@@ -555,15 +555,17 @@ def filter_step(model, status, x, P, x_out, P_out, inp, failed, pos_count, head_
     3. k predictions of dt with the ZOH input u(t), alpha(t), u clipped to +-f_max and 0 for a
        failed thruster (:func:`predict`); then P := (P + P^T) / 2.
 
-    model: a :data:`MODEL` record; status: a :data:`STATUS` record, updated in place (the
-    caller passes a copy and keeps it only if the step succeeds); inp: eta_m (m, m, rad), then
+    model: a :data:`MODEL` record; status: the :data:`STATUS` record before the step, status_out
+    the one after it (a second buffer of the caller, which it keeps only if the step succeeds:
+    copying a structured array in numpy costs several microseconds); inp: eta_m (m, m, rad), then
     u (N) and alpha (rad) per thruster, finite; failed: bool per thruster; pos_count,
     head_count: the sensors' sample counters; k >= 1. x+ and P+ are written into x_out and P_out,
     arrays of the caller (numpy's memory: an array allocated by numba's runtime and kept by the
-    model would be freed after numba at the exit of a C host, which crashes it); x and P are
-    not modified. Returns whether x+ and P+ are finite."""
+    model would be freed after numba at the exit of a C host, which crashes it); x, P and status
+    are not modified. Returns whether x+ and P+ are finite."""
+    status_out[0] = status[0]
     md = model[0]
-    st = status[0]
+    st = status_out[0]
     nt = md.nt
     x, P = apply_failures(md, st, x, P, failed)
     pos_new = pos_count != st.last_pos_count
