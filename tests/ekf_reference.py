@@ -1,11 +1,17 @@
 """A test oracle for the MR-EKF (fmus/mr_ekf/kernels.py): the same equations transcribed
 independently, in plain numpy/scipy, readable rather than fast.
 
-* the drift f(x, u) of model (9) and its Jacobian A_c = df/dx (10) over the full state;
+* the drift f(x, u) of model (9) and its Jacobian A_c = df/dx (10) over the full state, with
+  (``nonlinear``) the Coriolis-centripetal matrix C(nu) of the total mass M (rigid body and
+  added mass, Fossen 2011 eqs. (6.43)-(6.44)) and quadratic damping D_nl(nu) = diag(X_uu |u|,
+  Y_vv |v|, N_rr |r|) in (8);
 * the exact ZOH discretisation (11) of the linearised model by Van Loan (1978) on the full
   n-state system with ``scipy.linalg.expm``: Phi = expm(A_c dt), Q_D = int e^{A s} Q e^{A^T s} ds,
   and the state step x+ = x + int_0^dt e^{A s} ds f(x) by the augmented exponential
   expm([[A_c, f], [0, 0]] dt);
+* (``thr_model``) the thrusters' response to the commands over each filter period: the mean
+  thrust of a first-order lag and T(alpha) at the mean azimuth of a slew-limited turn, the
+  thrusters' states advanced to the period's end;
 * the measurement update with the multirate "delta functions" (rows of H of the channels with
   a new sample), the chi-square innovation gate, re-acquisition by covariance inflation, and
   the Joseph-form covariance update (I-KH) P (I-KH)^T + K R K^T (Simon 2006, eq. 5.19), valid
@@ -77,13 +83,35 @@ class ReferenceModel:
         uu = np.clip(np.asarray(u, float)[:self.nt], -self.f_max, self.f_max)
         return np.where(np.asarray(failed, bool)[:self.nt], 0.0, uu)
 
+    def coriolis(self, nu):
+        """C(nu) of M = M_RB + M_A, 3 DOF (skew-symmetric; a23 = a32 taken as the symmetric part)."""
+        u, v, r = nu
+        M = self.M
+        m23 = 0.5 * (M[1, 2] + M[2, 1])
+        c13 = -(M[1, 1] * v + m23 * r)
+        return np.array([[0.0, 0.0, c13], [0.0, 0.0, M[0, 0] * u], [-c13, -M[0, 0] * u, 0.0]])
+
+    def hull(self, nu):
+        """(C(nu) + D_nl(nu)) nu, and its Jacobian, 0 unless ``nonlinear``."""
+        if not self.p.nonlinear:
+            return np.zeros(3), np.zeros((3, 3))
+        nu = np.asarray(nu, float)
+        C = self.coriolis(nu)
+        Dnl = np.diag(self.p.dnl * np.abs(nu))
+        J = C + 2.0 * Dnl  # d(D_nl nu)/dnu = 2 D_nl(nu); d(C nu)/dnu = C + sum_k dC/dnu_k nu e_k^T
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = 1.0
+            J[:, k] += (self.coriolis(e) - self.coriolis(np.zeros(3))) @ nu  # C is linear in nu
+        return (C + Dnl) @ nu, J
+
     def f(self, x, u, alpha, failed):
         """x_dot of (9) without noise, tau_env = +R(psi)^T b."""
         nt = self.nt
         xi, eta, b, d, nu = x[:6], x[6:9], x[9:12], x[12:12 + nt], x[12 + nt:]
         R = _rot(eta[2])
         T = self.thrust_matrix(alpha, failed)
-        tau = T @ (self.u_eff(u, failed) + d) + R.T @ b - self.D @ nu
+        tau = T @ (self.u_eff(u, failed) + d) + R.T @ b - self.D @ nu - self.hull(nu)[0]
         return np.concatenate([self.Aw @ xi, R @ nu, np.zeros(3 + nt), np.linalg.solve(self.M, tau)])
 
     def jacobian(self, x, u, alpha, failed):
@@ -99,7 +127,7 @@ class ReferenceModel:
         A[i_nu:, 8] = Mi @ _drot(psi).T @ b
         A[i_nu:, 9:12] = Mi @ _rot(psi).T
         A[i_nu:, 12:12 + nt] = Mi @ self.thrust_matrix(alpha, failed)
-        A[i_nu:, i_nu:] = -Mi @ self.D
+        A[i_nu:, i_nu:] = -Mi @ (self.D + self.hull(nu)[1])
         return A
 
     def noise(self, failed):
@@ -143,6 +171,29 @@ class ReferenceFilter:
                 "reacquired", "last_pos_count", "last_head_count", "nis", "nis_dof", "nis_pos", "nis_head")
         self.s = {k: getattr(f, k) for k in keys}
         self.innov = list(f.innov_l)
+        st = f._status[0]
+        self.f_thr, self.a_thr = st["f_thr"][:f.nt].copy(), st["a_thr"][:f.nt].copy()
+
+    def _actuators(self, u, alpha, fl, dt):
+        """(mean thrust, mean azimuth) of each thruster over dt; the states advance to dt."""
+        p, m = self.m.p, self.m
+        fc = m.u_eff(u, fl)
+        e = math.exp(-dt / p.thr_T) if p.thr_T > 0 else 0.0
+        f_mean = fc + (self.f_thr - fc) * (p.thr_T / dt * (1.0 - e) if p.thr_T > 0 else 0.0)
+        self.f_thr = np.where(fl, 0.0, fc + (self.f_thr - fc) * e)
+        a_mean = m.alpha0.copy()
+        for i in np.flatnonzero(m.azimuth & ~fl):
+            D = _wrap(float(alpha[i]) - self.a_thr[i])
+            t_reach = abs(D) / p.thr_slew
+            if t_reach <= dt:  # int_0^dt alpha = a0 dt + D (dt - t_reach / 2)
+                a_mean[i] = self.a_thr[i] + D * (dt - 0.5 * t_reach) / dt
+                self.a_thr[i] = _wrap(self.a_thr[i] + D)
+            else:  # still turning at dt: the mean is half way
+                a_mean[i] = self.a_thr[i] + math.copysign(p.thr_slew * dt, D) / 2.0
+                self.a_thr[i] = _wrap(self.a_thr[i] + math.copysign(p.thr_slew * dt, D))
+        for i in np.flatnonzero(fl & m.azimuth):
+            a_mean[i] = self.a_thr[i]
+        return f_mean, a_mean
 
     def _gate(self, nis, threshold, which):
         """(use, inflate) for one sensor ('pos' or 'head'), its counters updated."""
@@ -205,7 +256,10 @@ class ReferenceFilter:
                 P = IKH @ P @ IKH.T + K @ Rk @ K.T
         k = 1 if h is None else int(round(h / p.Ts))
         for _ in range(k):
-            x, Phi, Qd = m.discretise(x, u, alpha, fl, p.Ts)
+            ui, ai = u, alpha
+            if p.thr_model:
+                ui, ai = self._actuators(u, alpha, fl, p.Ts)
+            x, Phi, Qd = m.discretise(x, ui, ai, fl, p.Ts)
             P = Phi @ P @ Phi.T + Qd
         self.x, self.P, self.failed = x, 0.5 * (P + P.T), fl
 

@@ -130,3 +130,63 @@ def test_tunable_wave_parameter_change_has_no_estimate_jump(fmu_path):
                  16, 31, [2.0 + math.sin(3.0), 0.0, -1.0], [0.0, 0.3, 0.0])
         assert f.get("eta_hat.n") == ref.x[6]
         assert abs(f.get("eta_hat.n") - before[0]) < 0.01
+
+
+def test_unconnected_delivered_thrust_is_logged_once_as_a_warning(monkeypatch):
+    """thr.delivered = true with the delivered thrust[i] inputs left at 0 while thrust_cmd is not
+    (a wiring error: the filter would work on zero thrust): one warning after ZERO_THRUST_STEPS
+    steps, not repeated; none where the delivered thrust is connected, none with the commands
+    at 0, none for a thruster known failed."""
+    from fmus.common.adapter import Fmi2Status
+    from fmus.mr_ekf import fmu as F
+    from tests.fmi_util import inprocess_adapter
+
+    def run(delivered, cmd, failed=False, steps=3 * F.ZERO_THRUST_STEPS):
+        f, idx = inprocess_adapter(MrEkfFmu, "ekf", **{"thr.delivered": True})
+        logged = []
+        monkeypatch.setattr(f, "log", lambda msg, status=Fmi2Status.ok, *a, **k: logged.append((msg, status)))
+        for k in range(steps):
+            f.set_real([idx[f"thrust_cmd[{i}]"] for i in (1, 2, 3)], [cmd] * 3)
+            f.set_real([idx[f"thrust[{i}]"] for i in (1, 2, 3)], [delivered] * 3)
+            f.set_boolean([idx[f"thruster_failed[{i}]"] for i in (1, 2, 3)], [failed] * 3)
+            assert f.do_step(0.1 * k, 0.1)
+        return [(m, s) for m, s in logged if "thr.delivered" in m]
+
+    warned = run(0.0, 2.0)
+    assert len(warned) == 1 and warned[0][1] == Fmi2Status.warning and "connected" in warned[0][0]
+    assert run(0.0, 2.0, steps=F.ZERO_THRUST_STEPS - 1) == []  # not before
+    assert run(1.5, 2.0) == [] and run(0.0, 0.0) == [] and run(0.0, 2.0, failed=True) == []
+
+
+def test_scaled_defaults_are_what_vessel_id_derives_and_given_values_stay():
+    """scale.defaults: on the full-scale supply vessel (M, D and thrusters of
+    master/scenarios/supply_vessel.toml) every dnl.*, Q.*, P0.* left at its CS3 default becomes
+    the value ``dpcosim vessel-id`` derives for that vessel (master/studies/vessel_id.py, L =
+    76.2 m); a value set by the host is kept; CS3 itself is unchanged; scale.defaults = false
+    keeps the CS3 defaults."""
+    import tomllib
+
+    from fmus.common.vessel import VesselParams
+    from master.studies.vessel_id import vessel_parameters
+
+    root = Path(__file__).resolve().parents[1]
+    sc = tomllib.loads((root / "master" / "scenarios" / "supply_vessel.toml").read_text())["parameters"]["ekf"]
+    vessel = {k: v for k, v in sc.items() if k.startswith(("M[", "D[", "n_thrusters", "thruster["))}
+    decl = {v.name: v for v in MrEkfFmu.declare()}
+    start = {n: v.start for n, v in decl.items() if v.causality == "parameter"}
+    p = {**start, **vessel}
+    vp = VesselParams.from_fmi(p)
+    th = [(t.x, t.y, t.f_max, t.azimuth, t.alpha0) for t in vp.thrusters]
+    want = vessel_parameters(MrEkfFmu, vp.M, vp.D, th, L=76.2)
+    got = MrEkfFmu.scaled_defaults(p, vp)
+    names = [n for n in start if n.startswith(("dnl.", "Q.", "P0.")) and not n.startswith(("Q.d[", "P0.d["))]
+    names += [f"{k}[{i}]" for k in ("Q.d", "P0.d") for i in range(1, vp.n_thrusters + 1)]
+    assert len(names) == 3 + 3 + 3 + 3 + 3 + 3 + 2 * 6
+    for n in names:  # vessel_id leaves out what does not scale (radians): the default stays
+        assert got[n] == pytest.approx(want.get(n, start[n]), rel=1e-9), n
+        assert (got[n] == start[n]) == (decl[n].unit in ("rad2",)), n
+    kept = MrEkfFmu.scaled_defaults({**p, "Q.nu.u": 5.0e7}, vp)
+    assert kept["Q.nu.u"] == 5.0e7 and kept["Q.nu.v"] == got["Q.nu.v"]
+    assert MrEkfFmu.scaled_defaults({**p, "scale.defaults": False}, vp) == {**p, "scale.defaults": False}
+    cs3 = MrEkfFmu.scaled_defaults(start, VesselParams.from_fmi(start))
+    assert all(cs3[n] == start[n] for n in names)

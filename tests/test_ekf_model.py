@@ -38,7 +38,10 @@ def _state(f: MrEkf, vals, psi):
        u=st.lists(st.floats(-10, 10), min_size=3, max_size=3), fail=st.lists(st.booleans(), min_size=3, max_size=3))
 def test_kernel_jacobian_matches_central_finite_differences_of_its_drift(vals, psi, u, fail):
     """A_c of (10) as the kernel writes it into the Van Loan matrix, against central finite
-    differences of the drift f it writes there (LF block; interpreted, as the kernels' source)."""
+    differences of the drift f it writes there (LF block; interpreted, as the kernels' source).
+    Quadratic damping |v| v has a kink in its second derivative at 0: within h of it a central
+    difference is off by up to h Y_vv (likewise X_uu, N_rr), mapped by M^-1: that much more
+    tolerance in the nu columns."""
     f = MrEkf()
     x = _state(f, vals, psi)
     A, _, _ = kernel_linearisation(f, x, u, ALPHA, fail)
@@ -49,7 +52,9 @@ def test_kernel_jacobian_matches_central_finite_differences_of_its_drift(vals, p
         dx[6 + j] = h
         A_fd[:, j] = (kernel_linearisation(f, x + dx, u, ALPHA, fail)[1]
                       - kernel_linearisation(f, x - dx, u, ALPHA, fail)[1]) / (2 * h)
-    np.testing.assert_allclose(A, A_fd, rtol=1e-6, atol=1e-8)
+    kink = np.zeros(f.nl)
+    kink[f.nl - 3:] = h * f.p.dnl.max() * np.abs(f.Minv).max() * 3
+    np.testing.assert_array_less(np.abs(A - A_fd), 1e-6 * np.abs(A_fd) + 1e-8 + kink)
 
 
 @settings(max_examples=20, deadline=None)
@@ -78,11 +83,80 @@ def test_drift_matches_hand_computed_physics():
     _, fx, _ = kernel_linearisation(f, x, np.zeros(3), ALPHA, [False] * 3)
     np.testing.assert_allclose(fx[0:3], [0.0, 0.5, 0.0], atol=1e-15)
     M, D = VesselParams().M, VesselParams().D
-    np.testing.assert_allclose(fx[f.nl - 3:], np.linalg.solve(M, np.array([0.0, -1.0, 0.0]) - D @ [0.5, 0, 0]))
+    Xuu = f.p.dnl[0]  # quadratic surge damping at u = 0.5 m/s; no Coriolis force without r, no Munk moment without v
+    np.testing.assert_allclose(fx[f.nl - 3:], np.linalg.solve(M, np.array([-Xuu * 0.25, -1.0, 0.0]) - D @ [0.5, 0, 0]))
     # a failed thruster's command and disturbance have no effect
     x2 = x.copy()
     x2[12] = 3.0
     np.testing.assert_array_equal(kernel_linearisation(f, x2, [7.0, 0, 0], ALPHA, [True, False, False])[1], fx)
+
+
+def test_hull_terms_are_the_munk_moment_centripetal_forces_and_quadratic_damping():
+    """Independent expectations for n(nu) of the model (kernels.hull_forces, Fossen 2011 sec. 6.3-6.4):
+    surge and sway alone give the Munk moment N = -(M_22 - M_11) u v (a destabilising yaw moment
+    for M_22 > M_11); a turn at surge speed gives the centripetal sway force -M_11 u r; each
+    pure motion meets its quadratic damping X_uu |u| u, Y_vv |v| v, N_rr |r| r; and with
+    model.nonlinear = false none of it."""
+    f = MrEkf()
+    M, D, (Xuu, Yvv, Nrr) = f.M, f.D, f.p.dnl
+    assert np.all(f.p.dnl > 0)
+
+    def tau_hull(nu, filt=f):  # M nu_dot + D nu, the hull force the kernel's drift implies with no thrust or bias
+        x = np.zeros(filt.n)
+        x[filt.i_nu:] = nu
+        _, fx, _ = kernel_linearisation(filt, x, np.zeros(3), ALPHA, [True] * 3)
+        return -(M @ fx[filt.nl - 3:] + D @ np.asarray(nu))
+
+    u, v, r = 0.4, -0.2, 0.1
+    np.testing.assert_allclose(tau_hull([u, v, 0.0]), [Xuu * u * u, -Yvv * v * v, (M[1, 1] - M[0, 0]) * u * v],
+                               rtol=1e-12, atol=1e-14)
+    m23 = 0.5 * (M[1, 2] + M[2, 1])
+    np.testing.assert_allclose(tau_hull([u, 0.0, r]), [-m23 * r * r + Xuu * u * u, M[0, 0] * u * r,
+                                                       m23 * u * r + Nrr * r * r], rtol=1e-12, atol=1e-14)
+    lin = MrEkf(EkfParams(nonlinear=False))
+    np.testing.assert_allclose(tau_hull([u, v, r], lin), 0.0, atol=1e-13)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["default_path", "interpreted"])
+def test_actuator_model_follows_the_plants_thrusters(compiled):
+    """kernels.actuators against the plant's thrusters (fmus/vessel_plant/thrusters.py, (T1)-(T2),
+    an independent implementation): over filter periods with held commands (a turn of 170 deg
+    at 60 deg/s, reversals, a clipped command, a fixed thruster, one failed) the thrust and
+    azimuth at the period's end are the plant's to round-off, and the mean generalized force
+    the filter takes for the ZOH prediction, T(mean alpha) mean(f), is the plant's mean force
+    to second order in the period (within 2 % of the largest thrust here)."""
+    from fmus.common.vessel import Thruster, VesselParams
+    from fmus.vessel_plant.thrusters import ThrusterBank
+
+    v = VesselParams(thrusters=[Thruster(-0.8, 0.1, 20.0, True, 0.0), Thruster(-0.8, -0.1, 20.0, True, 0.0),
+                                Thruster(0.6, 0.0, 10.0, False, 1.2)])
+    f = MrEkf(EkfParams(vessel=v))
+    k, md = kernel_records(f, compiled)
+    p = f.p
+    bank = ThrusterBank(v.x, v.y, v.f_max, v.azimuth, v.alpha0, p.thr_T, p.thr_slew, 0)
+    st = f._status.copy() if compiled else f._status.copy().view(np.recarray)
+    cmds = [([15.0, -5.0, 8.0], [2.97, -0.5, 0.0])] * 40 + [([-30.0, 12.0, -8.0], [-1.0, 0.3, 0.0])] * 30
+    dt = p.Ts
+    for j, (u, al) in enumerate(cmds):
+        failed = np.array([False, j >= 50, False])
+        T, uu = np.empty((3, 3)), np.empty(3)
+        k(K.actuators)(md, st[0], np.array(u), np.array(al), failed, T, uu)
+        plan = bank.plan(u, al, failed)
+        s = np.linspace(0.0, dt, 2001)
+        X, Y, N, f_end, a_end = bank.evaluate(plan, s)
+        bank.f, bank.alpha = f_end, a_end
+        np.testing.assert_allclose(st[0]["f_thr"][:3], f_end, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.angle(np.exp(1j * (st[0]["a_thr"][:3] - a_end))), 0.0, atol=1e-12)
+        tau_plant = [np.trapezoid(c, s) / dt for c in (X, Y, N)]
+        np.testing.assert_allclose(T @ uu, tau_plant, rtol=0, atol=0.02 * 20.0)
+
+
+def test_hull_damping_defaults_are_the_plants():
+    """dnl.* default to the plant's truth-model values (one vessel, two FMUs)."""
+    from fmus.mr_ekf.ekf import DNL_DEFAULT
+    from fmus.vessel_plant.params import N_RR, X_UU, Y_VV
+
+    assert DNL_DEFAULT == (X_UU, Y_VV, N_RR)
 
 
 @settings(max_examples=30, deadline=None)
@@ -120,7 +194,7 @@ def test_kernel_prediction_equals_full_van_loan_and_zoh():
     np.testing.assert_allclose(xn, lin, rtol=1e-9, atol=1e-12)
     # ... and second-order close to the nonlinear model (9)
     nl = solve_ivp(lambda t, y: ref.f(y, u, ALPHA, fl), (0, 0.1), x, rtol=1e-12, atol=1e-14).y[:, -1]
-    np.testing.assert_allclose(xn, nl, atol=1e-6)
+    np.testing.assert_allclose(xn, nl, atol=1e-5)  # second order: dt^2 times the curvature of R(psi) nu and n(nu)
 
 
 def test_paper_three_term_qd_series_is_only_a_small_ts_approximation():
@@ -303,12 +377,15 @@ def test_innovation_covariance_inverse_matches_numpy(k, seed):
         np.testing.assert_allclose(fn(K.s_inverse)(md, S, r0, r1), want, rtol=1e-9, atol=1e-12)
 
 
-def test_azimuths_enter_the_step():
-    """A changed alpha changes the prediction (T(alpha) of (6) is taken each step)."""
-    a = MrEkf()
+@pytest.mark.parametrize("thr_model", [False, True], ids=["as_commanded", "thruster_dynamics"])
+def test_azimuths_enter_the_step(thr_model):
+    """A changed alpha changes the prediction (T(alpha) of (6) is taken each step). Through
+    the thrusters' dynamics an azimuth turning at its slew limit moves the same whatever the
+    command's size: the changed command turns the azimuths the other way."""
+    a = MrEkf(EkfParams(thr_model=thr_model))
     a.step([0.0, 0.0, 0.0], 1, 1, [3.0, 3.0, 1.0], ALPHA)
     b = copy.deepcopy(a)
-    for m, al in ((a, ALPHA), (b, ALPHA + [0.5, -0.2, 0.1])):
+    for m, al in ((a, ALPHA), (b, ALPHA - [1.0, -1.0, 0.5])):
         m.step([0.01, 0.0, 0.0], 2, 2, [3.0, 3.0, 1.0], al)
     assert not np.allclose(a.x, b.x, rtol=0, atol=1e-12)
 

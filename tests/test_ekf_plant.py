@@ -35,7 +35,7 @@ def plant_run():
                   sigma=np.array([plant.params[f"wf_lin.sigma.{k}"] for k in ("n", "e", "psi")]),
                   r_pos=np.full(2, plant.params["pos.std"] ** 2), r_psi=plant.params["head.std"] ** 2,
                   p0_eta=np.array([1e-4, 1e-4, 1e-4]), p0_nu=np.full(3, 1e-6), p0_b=np.full(3, 1e-4),
-                  p0_d=1e-8)
+                  p0_d=1e-8, nonlinear=False, thr_T=0.0, thr_slew=1000.0)  # the plant's linear mode, its thrusters
     f = MrEkf(p)
     v = VesselParams()
     T = thruster_matrix(ALPHA, v.x, v.y)

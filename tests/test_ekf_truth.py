@@ -18,6 +18,7 @@ Vectorised over `runs` independent Monte Carlo realisations.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -130,7 +131,9 @@ def run(p: EkfParams, duration: float, runs: int = 1, seed: int = 0, pos_every: 
     Ts (pos_every=2 -> 5 Hz at Ts=0.1). pos_dropout=(t0, t1): no position samples in [t0, t1).
     outlier=(t, dn): add dn (m) to the north of the position fix at t.
     offset=(t, dn): add dn (m) to the north of every position fix from t on (a lasting datum shift).
-    Returns a dict of arrays (time axis first)."""
+    Returns a dict of arrays (time axis first). The truth is model (9) as printed, the thrust
+    acting as commanded: the filter's model is made the same (nonlinear, thr_model off)."""
+    p = dataclasses.replace(p, nonlinear=False, thr_model=False)
     truth = Truth(p, runs, seed)
     filters = [MrEkf(p) for _ in range(runs)]
     for f in filters:  # the filter starts at the prior mean (zeros)

@@ -514,10 +514,10 @@ def test_filter_run_with_the_fast_prediction_follows_the_reference_discretisatio
     against the oracle's exact discretisation (tests/ekf_reference.py: scipy's expm on the full
     state) from the same prior: state and covariance to 1e-10 relative per step, far below what
     would move an ISE."""
-    from fmus.mr_ekf.ekf import MrEkf
+    from fmus.mr_ekf.ekf import EkfParams, MrEkf
     from tests.ekf_reference import ReferenceModel
 
-    f = MrEkf()
+    f = MrEkf(EkfParams(thr_model=False))  # the commands as the prediction's input, as discretise takes them
     f._jit = f._jit and not plain
     ref = ReferenceModel(f.p)
     rng = np.random.default_rng(4)

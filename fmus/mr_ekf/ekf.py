@@ -41,7 +41,8 @@ import scipy.linalg as sla
 from ..common.errors import InputError, ParameterError
 from ..common.jit import enabled as _jit_enabled
 from ..common.geometry import wrap_angle
-from ..common.vessel import MAX_THRUSTERS, VesselParams
+from ..common.variables import UNITS
+from ..common.vessel import CS3_BEAM, CS3_LENGTH, CS3_M, CS3_THRUSTERS, MAX_THRUSTERS, VesselParams
 
 DOFS = ("n", "e", "psi")
 #: the kernels (kernels.py), imported by the first filter, not at this module's import: their
@@ -68,6 +69,21 @@ LAMBDA_DEFAULT = 0.1
 SIGMA_DEFAULT = (0.01, 0.01, 0.01)
 WF_STD_DEFAULT = tuple(s * math.sqrt(LAMBDA_DEFAULT * OMEGA0_DEFAULT) for s in SIGMA_DEFAULT)
 
+#: the hull terms the paper's (1) neglects (kernels.hull_forces), as in the plant's truth model:
+#: quadratic (cross-flow) damping, Fossen 2011 sec. 6.4 / Faltinsen 1990 ch. 9,
+#: X_uu = 1/2 rho C_x B T, Y_vv = 1/2 rho C_y L T, N_rr = 1/2 rho C_y T L^4/32, with CS3's
+#: L = 2.27 m, B = 0.4 m (paper Sec. 5), an assumed draft T = 0.13 m, fresh tank water
+#: rho = 1000 kg/m^3, C_x = 0.5, C_y = 1.0: the plant's defaults (fmus/vessel_plant/params.py;
+#: tests/test_ekf_model.py checks that they are equal)
+CS3_DRAFT, RHO_TANK = 0.13, 1000.0  # m, kg/m^3
+DNL_DEFAULT = (0.5 * RHO_TANK * 0.5 * CS3_BEAM * CS3_DRAFT,  # X_uu, kg/m
+               0.5 * RHO_TANK * 1.0 * CS3_LENGTH * CS3_DRAFT,  # Y_vv, kg/m
+               0.5 * RHO_TANK * 1.0 * CS3_DRAFT * CS3_LENGTH ** 4 / 32.0)  # N_rr, kg.m^2
+#: the thrusters' dynamics of the actuator model (kernels.actuators), the plant's defaults
+#: (fmus/vessel_plant/params.py thr.T, thr.slew: assumptions, ~1.6 s full scale Froude-scaled, and
+#: 60 deg/s at model scale)
+THR_T_DEFAULT = 0.3  # s
+THR_SLEW_DEFAULT = math.radians(60.0)  # rad/s
 Q_B_DEFAULT = (1e-3, 1e-3, 1e-4)  # N^2/s, N^2/s, N^2.m^2/s: bias random walk (3)
 Q_D_DEFAULT = 1e-5  # N^2/s per thruster: 100x below Q_b so that b takes common forces
 Q_NU_DEFAULT = (1e-2, 1e-2, 1e-3)  # N^2.s, N^2.s, N^2.m^2.s: unmodelled force w_nu (8)
@@ -144,6 +160,31 @@ def check_wave(omega0, lam, sigma) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 # ---------------------------------------------------------------------------
+# Vessel scale of the defaults
+# ---------------------------------------------------------------------------
+def vessel_scale(vessel: VesselParams) -> tuple[float, float]:
+    """(k_m, k_L): the force and length scales of a vessel relative to CS3, from its own
+    parameters. k_m = installed thrust / CS3's 53.8 N, the rule of ``dpcosim vessel-id``
+    (master/studies/vessel_id.py: the forces a DP system handles scale with what its thrusters
+    can push); k_L from the yaw radius of gyration, which grows with the length in geometric
+    similarity: k_L = sqrt((M_33 / M_11) / (M_33 / M_11 of CS3)), exactly L / 2.27 m for a
+    hull of the same (Bis) form as CS3's stand-in (fmus/common/vessel.py)."""
+    k_m = float(np.sum(vessel.f_max)) / sum(t[2] for t in CS3_THRUSTERS)
+    M = np.asarray(vessel.M, float)
+    k_L = math.sqrt((M[2, 2] / M[0, 0]) / (CS3_M[2, 2] / CS3_M[0, 0]))
+    return k_m, k_L
+
+
+def froude_factor(unit: str | None, k_m: float, k_L: float) -> float:
+    """The factor by which a quantity in ``unit`` (a key of fmus.common.variables.UNITS) scales
+    under Froude similarity with mass scale k_m and length scale k_L: time as sqrt(k_L), so
+    kg^a m^b s^c as k_m^a k_L^b k_L^(c/2); radians do not scale (Fossen 2011 sec. 6.1; the rule
+    of ``dpcosim vessel-id``)."""
+    ex = UNITS.get(unit or "1", {})
+    return k_m ** ex.get("kg", 0) * k_L ** ex.get("m", 0) * math.sqrt(k_L) ** ex.get("s", 0)
+
+
+# ---------------------------------------------------------------------------
 # Parameters
 # ---------------------------------------------------------------------------
 def _vec(v, n, name):
@@ -167,11 +208,17 @@ class EkfParams:
     q_b: np.ndarray = field(default_factory=lambda: np.array(Q_B_DEFAULT))  # N^2/s, N^2/s, N^2 m^2/s
     q_d: np.ndarray | float = Q_D_DEFAULT  # N^2/s per thruster
     q_nu: np.ndarray = field(default_factory=lambda: np.array(Q_NU_DEFAULT))  # N^2 s, N^2 s, N^2 m^2 s
+    nonlinear: bool = True  # the Coriolis-centripetal and quadratic damping terms n(nu) in (8)
+    dnl: np.ndarray = field(default_factory=lambda: np.array(DNL_DEFAULT))  # X_uu kg/m, Y_vv kg/m, N_rr kg.m^2
+    thr_model: bool = True  # the commands act through the thrusters' dynamics (kernels.actuators)
+    thr_T: float = THR_T_DEFAULT  # s, thrust time constant
+    thr_slew: float = THR_SLEW_DEFAULT  # rad/s, azimuth slew-rate limit
     r_pos: np.ndarray = field(default_factory=lambda: np.full(2, R_POS_DEFAULT))  # m^2 (n, e)
     r_psi: float = R_PSI_DEFAULT  # rad^2
     eta0: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m, m, rad
     nu0: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m/s, m/s, rad/s
     b0: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N, N, N.m
+    d0: np.ndarray | float = 0.0  # N per thruster: initial estimate of the thruster disturbance d
     p0_eta: np.ndarray = field(default_factory=lambda: np.array(P0_ETA_DEFAULT))  # m^2, m^2, rad^2
     p0_nu: np.ndarray = field(default_factory=lambda: np.array(P0_NU_DEFAULT))  # m^2/s^2, .., rad^2/s^2
     p0_b: np.ndarray = field(default_factory=lambda: np.array(P0_B_DEFAULT))  # N^2, N^2, N^2 m^2
@@ -188,6 +235,7 @@ class EkfParams:
         self.omega0, self.lam, self.sigma = check_wave(self.omega0, self.lam, self.sigma)
         self.q_d = _vec(self.q_d, nt, "Q.d")
         self.p0_d = _vec(self.p0_d, nt, "P0.d")
+        self.d0 = _vec(self.d0, nt, "d0")
         self.r_pos = _vec(self.r_pos, 2, "R.pos")
         for name, arr, keys, strict in (
             ("Q.b", self.q_b, DOFS, False),
@@ -207,10 +255,20 @@ class EkfParams:
                     rng = "(0, +inf)" if strict else "[0, +inf)"
                     why = "a covariance must be positive definite" if strict else "a noise intensity must be >= 0"
                     raise ParameterError(f"'{nm}' = {v!r}: allowed range {rng} ({why})")
-        for name, arr in (("eta0", self.eta0), ("nu0", self.nu0), ("b0", self.b0)):
+        self.dnl = np.asarray(self.dnl, float).reshape(-1)
+        for k, (name, unit) in enumerate((("X_uu", "kg/m"), ("Y_vv", "kg/m"), ("N_rr", "kg.m2"))):
+            v = float(self.dnl[k]) if self.dnl.size == 3 else math.nan
+            if not (math.isfinite(v) and v >= 0):
+                raise ParameterError(f"'dnl.{name}' = {v!r} {unit}: allowed range [0, +inf) (damping dissipates "
+                                     "energy)")
+        if not (math.isfinite(self.thr_T) and 0.0 <= self.thr_T <= 100.0):
+            raise ParameterError(f"'thr.T' = {self.thr_T!r} s: allowed range [0, 100] s")
+        if not (math.isfinite(self.thr_slew) and 1e-3 <= self.thr_slew <= 1000.0):
+            raise ParameterError(f"'thr.slew' = {self.thr_slew!r} rad/s: allowed range [0.001, 1000] rad/s")
+        for name, arr in (("eta0", self.eta0), ("nu0", self.nu0), ("b0", self.b0), ("d0", self.d0)):
             a = np.asarray(arr, float)
-            if a.shape != (3,) or not np.all(np.isfinite(a)):
-                raise ParameterError(f"'{name}' must be 3 finite numbers")
+            if a.shape != ((nt,) if name == "d0" else (3,)) or not np.all(np.isfinite(a)):
+                raise ParameterError(f"'{name}' must be {nt if name == 'd0' else 3} finite numbers")
         for name, g in (("gate.pos", self.gate_pos), ("gate.head", self.gate_head)):
             if not (math.isfinite(g) and g >= 0):
                 raise ParameterError(f"'{name}' = {g!r}: allowed range [0, +inf) (0 disables the gate)")
@@ -267,6 +325,7 @@ class MrEkf:
         x[6:9] = p.eta0
         x[8] = wrap_angle(float(x[8]))
         x[9:12] = p.b0
+        x[12:12 + nt] = p.d0
         x[self.i_nu:] = p.nu0
         self.omega0, self.lam, self.sigma = p.omega0.copy(), p.lam.copy(), p.sigma.copy()
         P = np.zeros((self.n, self.n))
@@ -284,7 +343,10 @@ class MrEkf:
         _load_kernels()
         self.x = x
         self._status = np.zeros(1, _kernels.STATUS)
-        self._status_next = np.zeros(1, _kernels.STATUS)  # the kernel's output buffer (swapped on success)
+        # the actuator model starts as the plant's thrusters: no thrust, azimuths forward, fixed ones at alpha0
+        self._status[0]["a_thr"][:nt] = [0.0 if az else wrap_angle(float(a0)) for az, a0 in
+                                         zip(np.asarray(v.azimuth, bool), np.asarray(v.alpha0, float))]
+        self._status_next = self._status.copy()  # the kernel's output buffer (swapped on success)
         self._status_l = self._status.tolist()[0]
         self._set_wave(self.omega0, self.lam, self.sigma)
 
@@ -299,6 +361,10 @@ class MrEkf:
         r["Minv"], r["D"] = self.Minv, self.D
         r["MinvD"] = self.Minv @ self.D
         r["G_nu"] = self.Minv @ np.diag(p.q_nu) @ self.Minv.T  # E_nu Q_nu E_nu^T, E_nu = M^-1 (9)
+        r["nonlinear"] = 1 if p.nonlinear else 0
+        r["M_c"] = [self.M[0, 0], self.M[1, 1], 0.5 * (self.M[1, 2] + self.M[2, 1])]
+        r["dnl"] = p.dnl
+        r["thr_model"], r["thr_T"], r["thr_slew"] = (1 if p.thr_model else 0), p.thr_T, p.thr_slew
         r["q_b"] = p.q_b
         for name, vals in (("q_d", p.q_d), ("p0_d", p.p0_d), ("f_max", v.f_max), ("lx", v.x), ("ly", v.y),
                            ("alpha0", v.alpha0), ("azimuth", np.asarray(v.azimuth, float))):

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..common.adapter import FmuAdapter
+from ..common.adapter import Fmi2Status, FmuAdapter  # (the adapter is the one module importing pythonfmu)
 from ..common.errors import ParameterError
 from ..common.variables import Var, indexed
 from ..common.vessel import MAX_THRUSTERS, VesselParams, vessel_vars
@@ -27,7 +27,15 @@ _DOF_B = ("u", "v", "r")
 _U_ETA = ("m", "m", "rad")
 _U_NU = ("m/s", "m/s", "rad/s")
 _U_B = ("N", "N", "N.m")
+#: parameters whose CS3 default depends on the vessel's size (scale.defaults): the hull's quadratic
+#: damping, the noise model and the initial covariance
+_SCALED = ("dnl.", "Q.", "P0.", "thr.T", "thr.slew")
 _add_reduce = np.add.reduce  # the sum of ndarray.sum (numpy/_core/_methods.py), without its wrapper
+#: filter steps in a row with every working thruster's delivered thrust exactly 0 while one of
+#: them is commanded, after which thr.delivered is taken as unconnected (a wiring error) and
+#: logged: a thruster's delivered thrust follows a non-zero command at once (first-order lag),
+#: so 10 steps of exact zeros are not a slow thruster
+ZERO_THRUST_STEPS = 10
 
 
 def _par(name, start, unit, desc, mn=None, mx=None, variability=None, typ="Real"):
@@ -92,6 +100,31 @@ class MrEkfFmu(FmuAdapter):
                           f"wave intensity sigma of (4), {d}, K_w = 2 lambda omega0 sigma, w_w unit intensity "
                           f"(strictly {_U_ETA[k]}.s^0.5); std of eta_WF = sigma sqrt(lambda omega0); default gives "
                           f"std {E.WF_STD_DEFAULT[k]:.4g} {_U_ETA[k]}. Tunable", 0.0, 10.0, "tunable"))
+        v.append(_par("scale.defaults", True, None,
+                      "true: every parameter of dnl.*, thr.T, thr.slew, Q.* and P0.* left at its CS3 default is "
+                      "that default "
+                      "Froude-scaled to this vessel, with k_m = installed thrust / 53.8 N and k_L = "
+                      "sqrt((M[3,3]/M[1,1]) / CS3's), as dpcosim vessel-id scales them (time as sqrt(k_L)); "
+                      "false: every value as given", typ="Boolean"))
+        v.append(_par("model.nonlinear", True, None,
+                      "true: the filter's model (8) has the hull terms of the plant's truth model that (1) neglects "
+                      "at low speed, Coriolis-centripetal with the added-mass (Munk) terms C(nu) nu from M, and "
+                      "quadratic damping dnl.*, with their Jacobians in (10); false: (8) as printed", typ="Boolean"))
+        for k, (d, u, src) in enumerate((("X_uu", "kg/m", "1/2 rho C_x B T, C_x = 0.5"),
+                                         ("Y_vv", "kg/m", "1/2 rho C_y L T, C_y = 1.0 cross-flow drag"),
+                                         ("N_rr", "kg.m2", "1/2 rho C_y T L^4/32, strip cross-flow"))):
+            v.append(_par(f"dnl.{d}", E.DNL_DEFAULT[k], u,
+                          f"quadratic damping of the model with model.nonlinear, {d[0]} = {d} |{d[-1]}| {d[-1]}; "
+                          f"default CS3 (the plant's): {src}, tank water, draft 0.13 m assumed (Fossen 2011 "
+                          f"sec. 6.4)", 0.0))
+        v.append(_par("thr.model", True, None,
+                      "true: the commands thrust_cmd, alpha_cmd act on the model through the thrusters' dynamics "
+                      "as the plant's (first-order thrust lag thr.T, azimuth slew limit thr.slew); false: as "
+                      "commanded (the paper's u of (9)); not used with thr.delivered", typ="Boolean"))
+        v.append(_par("thr.T", E.THR_T_DEFAULT, "s", "thrust time constant of the thrusters' first-order lag "
+                      "(thr.model); default the plant's (assumption: ~1.6 s full scale, Froude-scaled)", 0.0, 100.0))
+        v.append(_par("thr.slew", E.THR_SLEW_DEFAULT, "rad/s", "azimuth slew-rate limit (thr.model); default the "
+                      "plant's (assumption: 60 deg/s model scale)", 1e-3, 1000.0))
         for k, d in enumerate(_DOF):
             v.append(_par(f"Q.b.{d}", E.Q_B_DEFAULT[k], ("N2/s", "N2/s", "N2.m2/s")[k],
                           f"intensity Q_b of the earth-fixed bias random walk (3), {d}", 0.0))
@@ -110,7 +143,10 @@ class MrEkfFmu(FmuAdapter):
         for k, d in enumerate(_DOF_B):
             v.append(_par(f"nu0.{d}", 0.0, _U_NU[k], f"initial estimate of nu_LF, {d}"))
         for k, d in enumerate(_DOF):
-            v.append(_par(f"b0.{d}", 0.0, _U_B[k], f"initial estimate of the bias b, {d}"))
+            v.append(_par(f"b0.{d}", 0.0, _U_B[k], f"initial estimate of the bias b, {d} (a warm start: the "
+                                                         f"environmental force expected, with a small P0.b)"))
+        for i in range(1, MAX_THRUSTERS + 1):
+            v.append(_par(f"d0[{i}]", 0.0, "N", f"initial estimate of the thruster-{i} disturbance d_{i} of (7)"))
         for k, d in enumerate(_DOF):
             v.append(_par(f"P0.eta.{d}", E.P0_ETA_DEFAULT[k], ("m2", "m2", "rad2")[k],
                           f"initial variance of eta_LF, {d} (> 0)", 0.0))
@@ -173,9 +209,23 @@ class MrEkfFmu(FmuAdapter):
         return v
 
     # ------------------------------------------------------------------ hooks
-    @staticmethod
-    def params_from_fmi(p: dict[str, Any]) -> E.EkfParams:
+    @classmethod
+    def scaled_defaults(cls, p: dict[str, Any], vessel: VesselParams) -> dict[str, Any]:
+        """p with every scale.defaults parameter (_SCALED) that is at its CS3 default Froude-scaled
+        to the vessel (E.vessel_scale, E.froude_factor); p itself without scale.defaults."""
+        if not p["scale.defaults"]:
+            return p
+        k_m, k_L = E.vessel_scale(vessel)
+        out = dict(p)
+        for v in cls.declare():
+            if v.causality == "parameter" and v.name.startswith(_SCALED) and p[v.name] == v.start:
+                out[v.name] = v.start * E.froude_factor(v.unit, k_m, k_L)
+        return out
+
+    @classmethod
+    def params_from_fmi(cls, p: dict[str, Any]) -> E.EkfParams:
         vessel = VesselParams.from_fmi(p)
+        p = cls.scaled_defaults(p, vessel)
         nt = vessel.n_thrusters
         g = lambda names: np.array([p[n] for n in names], float)  # noqa: E731
         return E.EkfParams(
@@ -187,11 +237,16 @@ class MrEkfFmu(FmuAdapter):
             q_b=g([f"Q.b.{d}" for d in _DOF]),
             q_d=g([f"Q.d[{i}]" for i in range(1, nt + 1)]),
             q_nu=g([f"Q.nu.{d}" for d in _DOF_B]),
+            nonlinear=bool(p["model.nonlinear"]),
+            dnl=g(["dnl.X_uu", "dnl.Y_vv", "dnl.N_rr"]),
+            thr_model=bool(p["thr.model"]) and not bool(p["thr.delivered"]),
+            thr_T=float(p["thr.T"]), thr_slew=float(p["thr.slew"]),
             r_pos=g(["R.n", "R.e"]),
             r_psi=float(p["R.psi"]),
             eta0=g([f"eta0.{d}" for d in _DOF]),
             nu0=g([f"nu0.{d}" for d in _DOF_B]),
             b0=g([f"b0.{d}" for d in _DOF]),
+            d0=g([f"d0[{i}]" for i in range(1, nt + 1)]),
             p0_eta=g([f"P0.eta.{d}" for d in _DOF]),
             p0_nu=g([f"P0.nu.{d}" for d in _DOF_B]),
             p0_b=g([f"P0.b.{d}" for d in _DOF]),
@@ -203,6 +258,12 @@ class MrEkfFmu(FmuAdapter):
 
     def create_model(self, params: dict[str, Any]) -> None:
         self.model = E.MrEkf(self.params_from_fmi(params))
+        if params["scale.defaults"]:
+            k_m, k_L = E.vessel_scale(self.model.p.vessel)
+            if max(abs(k_m - 1.0), abs(k_L - 1.0)) > 1e-9:
+                self.log(f"[{self.MODEL_NAME}:{self.instance_name}] scale.defaults: vessel scale k_m = {k_m:.6g} "
+                         f"(thrust), k_L = {k_L:.6g} (length); dnl.*, Q.*, P0.* left at their CS3 defaults are "
+                         f"scaled by it")
         self._every_step = bool(params["meas.every_step"])
         self._delivered = bool(params["thr.delivered"])
         idx = self._index
@@ -216,6 +277,7 @@ class MrEkfFmu(FmuAdapter):
         self._wave_seen = None  # the model's wave_params_l that _wave_in_vr_order was made from
         self._wave_in_vr_order: list = []
         self.wave_id = _make_wave_id(params, self.model)  # None if disabled
+        self._zero_thrust_steps = 0  # thr.delivered: steps in a row of zero delivered, non-zero commanded thrust
 
     def _outputs(self) -> list[Any]:
         m = self.model
@@ -264,10 +326,28 @@ class MrEkfFmu(FmuAdapter):
         u = inputs[lo:lo + M]
         alpha = inputs[lo + M:lo + 2 * M]
         failed = inputs[5 + 2 * M:5 + 3 * M]
+        if self._delivered and self._zero_thrust_steps < ZERO_THRUST_STEPS:
+            self._check_delivered(inputs[5:5 + M], u, failed)
         if self.wave_id is not None:  # record eta_m, re-identify when due
             self._wave_id_step(t, eta_m, pos_c, head_c)
         self.model.step(eta_m, pos_c, head_c, u, alpha, failed, h)
         return self._outputs()
+
+    def _check_delivered(self, cmd, delivered, failed) -> None:
+        """thr.delivered: log once (warning) when every working thruster's delivered thrust has
+        stayed exactly 0 for ZERO_THRUST_STEPS steps while one of them is commanded: the
+        delivered inputs are most likely not connected, and the filter would work on zero thrust."""
+        nt = self.model.nt
+        work = [i for i in range(nt) if not failed[i]]
+        if work and all(delivered[i] == 0.0 for i in work) and any(cmd[i] != 0.0 for i in work):
+            self._zero_thrust_steps += 1
+            if self._zero_thrust_steps == ZERO_THRUST_STEPS:
+                self.log(f"[{self.MODEL_NAME}:{self.instance_name}] thr.delivered = true, but the delivered "
+                         f"thrust[1..{nt}] inputs have been 0 for {ZERO_THRUST_STEPS} steps while thrust_cmd is "
+                         f"not: are they connected? The filter takes the delivered thrust as its input u",
+                         Fmi2Status.warning)
+        else:
+            self._zero_thrust_steps = 0
 
     # -- in-loop wave identification (fmus/mr_ekf/wave_id.py) -------------
     def _wave_id_step(self, t, eta_m, pos_c, head_c) -> None:

@@ -59,6 +59,12 @@ MODEL = np.dtype([
     ("D", "f8", (3, 3)),  # linear damping D of (8) (kg/s, kg/s, kg.m^2/s, off-diagonal mixed)
     ("MinvD", "f8", (3, 3)),  # M^-1 D (1/s, off-diagonal mixed)
     ("G_nu", "f8", (3, 3)),  # noise intensity of nu_dot: E_nu Q_nu E_nu^T, E_nu = M^-1 of (9) (m^2/s^3, rad^2/s^3)
+    ("nonlinear", "i8"),  # 1: the Coriolis-centripetal and quadratic damping terms n(nu) in (8); 0: (8) as printed
+    ("M_c", "f8", (3,)),  # M_11, M_22, (M_23 + M_32)/2 of C(nu) (kg, kg, kg.m)
+    ("dnl", "f8", (3,)),  # quadratic damping X_uu, Y_vv (kg/m), N_rr (kg.m^2)
+    ("thr_model", "i8"),  # 1: the commands reach the model through the thrusters' dynamics (actuators)
+    ("thr_T", "f8"),  # thrust time constant of the first-order lag (s); 0: none
+    ("thr_slew", "f8"),  # azimuth slew-rate limit (rad/s)
     ("q_b", "f8", (3,)),  # intensity Q_b of the bias random walk (3) (N^2/s, N^2/s, N^2.m^2/s)
     ("q_d", "f8", (_NT,)),  # intensity Q_d of the thruster-disturbance random walk (7) (N^2/s)
     ("p0_d", "f8", (_NT,)),  # initial variance of d, given again to a restored thruster (N^2)
@@ -93,6 +99,8 @@ STATUS = np.dtype([
     ("last_pos_count", "i8"),  # position sample counter at the last step (1)
     ("last_head_count", "i8"),  # heading sample counter at the last step (1)
     ("failed", "i8", (_NT,)),  # 1: thruster known failed, its u and d removed from the model (1)
+    ("f_thr", "f8", (_NT,)),  # thrust of the actuator model at the step's start (N)
+    ("a_thr", "f8", (_NT,)),  # azimuth of the actuator model at the step's start (rad)
 ], align=True)
 
 
@@ -206,6 +214,71 @@ def thrust_matrix(md, alpha, failed):
 
 
 @njit
+def hull_forces(md, u, v, r):
+    """n(nu) = C(nu) nu + d_nl(nu) (N, N, N.m), the terms of the plant's truth model that the
+    paper's (1) neglects under "low-speed manoeuvring", and its Jacobian dn/dnu (3 x 3).
+
+    Coriolis-centripetal with the added-mass (Munk) terms, C(nu) = C_RB(nu) + C_A(nu) for
+    M = M_RB + M_A (Fossen 2011, eqs. (6.43)-(6.44), 3 DOF, linear-velocity-independent C_RB,
+    M_A with a23 = a32): with m_11 = M_11, m_22 = M_22, m_23 = (M_23 + M_32)/2 the rigid-body
+    mass and centre of gravity cancel,
+        C(nu) nu = [-m_22 v r - m_23 r^2,  m_11 u r,  (m_22 - m_11) u v + m_23 u r],
+    the last term being the Munk moment; quadratic (cross-flow) damping (Fossen 2011 sec. 6.4)
+        d_nl(nu) = [X_uu |u| u,  Y_vv |v| v,  N_rr |r| r]."""
+    m11, m22, m23 = md.M_c[0], md.M_c[1], md.M_c[2]
+    Xuu, Yvv, Nrr = md.dnl[0], md.dnl[1], md.dnl[2]
+    h = (-m22 * v * r - m23 * r * r + Xuu * abs(u) * u,
+         m11 * u * r + Yvv * abs(v) * v,
+         (m22 - m11) * u * v + m23 * u * r + Nrr * abs(r) * r)
+    N = np.empty((3, 3))
+    N[0, 0], N[0, 1], N[0, 2] = 2.0 * Xuu * abs(u), -m22 * r, -m22 * v - 2.0 * m23 * r
+    N[1, 0], N[1, 1], N[1, 2] = m11 * r, 2.0 * Yvv * abs(v), m11 * u
+    N[2, 0], N[2, 1], N[2, 2] = (m22 - m11) * v + m23 * r, (m22 - m11) * u, m23 * u + 2.0 * Nrr * abs(r)
+    return h, N
+
+
+@njit
+def actuators(md, st, u_cmd, alpha_cmd, failed, T, uu):
+    """The thrusters' response over one filter period dt to the commands held over it, as the
+    plant's thrusters respond (fmus/vessel_plant/thrusters.py (T1)-(T2)): thrust
+    f(s) = f_c + (f(0) - f_c) e^{-s/T_f}, f_c the command clipped to +-f_max (first-order lag,
+    Sorensen 2011 ch. 12); azimuth alpha(s) = alpha(0) + sign(D) min(|D|, w_max s), D the
+    command's offset the short way round (slew-rate limit); a fixed thruster at alpha0, a
+    failed one without thrust. For the ZOH prediction of (11), uu gets the mean thrust over the
+    step and T (3 x nt) T(alpha) of (6) at the mean azimuth; the actuator states f_thr, a_thr
+    of st advance to the step's end."""
+    dt, Tf, w = md.dt, md.thr_T, md.thr_slew
+    e = math.exp(-dt / Tf) if Tf > 0.0 else 0.0
+    lag = Tf / dt * (1.0 - e)  # the mean of e^{-s/T_f} over [0, dt]
+    for i in range(md.nt):
+        if failed[i]:
+            st.f_thr[i] = 0.0
+            uu[i] = 0.0
+            T[0, i] = T[1, i] = T[2, i] = 0.0
+            continue
+        fc = min(max(u_cmd[i], -md.f_max[i]), md.f_max[i])
+        f0 = st.f_thr[i]
+        st.f_thr[i] = fc + (f0 - fc) * e
+        uu[i] = fc + (f0 - fc) * lag
+        if md.azimuth[i] != 0.0:
+            a0 = st.a_thr[i]
+            D = wrap_angle(alpha_cmd[i] - a0)
+            sg = 1.0 if D >= 0.0 else -1.0
+            ad = abs(D)
+            if ad <= w * dt:  # reached at s = |D| / w within the step
+                mean = (0.5 * ad * ad / w + ad * (dt - ad / w)) / dt
+                st.a_thr[i] = wrap_angle(a0 + D)
+            else:
+                mean = 0.5 * w * dt
+                st.a_thr[i] = wrap_angle(a0 + sg * w * dt)
+            a = a0 + sg * mean
+        else:
+            a = md.alpha0[i]
+        c, s = math.cos(a), math.sin(a)
+        T[0, i], T[1, i], T[2, i] = c, s, md.lx[i] * s - md.ly[i] * c
+
+
+@njit
 def set_entry(W, m, i, j, v, dt):
     """Entry A_a[i, j] = v of the augmented LF matrix into the Van Loan matrix W = Z^T,
     Z = [[-A_a, G_a], [0, A_a^T]] dt: Z[i, j] = -dt v and Z[m + j, m + i] = dt v."""
@@ -222,10 +295,11 @@ def van_loan_matrix(md, x, T, uu, failed):
     the state matrix: A_a = [[A, f], [0, 0]], G_a = diag(G, 0), where
 
     * f = [R(psi) nu, 0, 0, nu_dot] of (2), (3), (7), (8) with
-      nu_dot = M^-1 (T(alpha) (u + d) + R(psi)^T b - D nu);
+      nu_dot = M^-1 (T(alpha) (u + d) + R(psi)^T b - D nu - n(nu)), n(nu) = C(nu) nu + d_nl(nu)
+      (:func:`hull_forces`; 0 with md.nonlinear = 0, (8) as printed);
     * A = df/dz, the Jacobian (10): d(R nu)/dpsi = R'(psi) nu, d(R nu)/dnu = R(psi),
       dnu_dot/dpsi = M^-1 R'(psi)^T b, dnu_dot/db = M^-1 R(psi)^T, dnu_dot/dd = M^-1 T(alpha),
-      dnu_dot/dnu = -M^-1 D;
+      dnu_dot/dnu = -M^-1 (D + dn/dnu);
     * G = E Q E^T of (9) on z: diag(Q_b, Q_d, M^-1 Q_nu M^-T), Q_d,i = 0 for a failed thruster.
 
     x: the state; T: T(alpha); uu: thrust u (N) per thruster, clipped, 0 if failed."""
@@ -252,6 +326,15 @@ def van_loan_matrix(md, x, T, uu, failed):
     t0 += (c * b0 + s * b1) - (D[0, 0] * n0 + D[0, 1] * n1 + D[0, 2] * n2)
     t1 += (c * b1 - s * b0) - (D[1, 0] * n0 + D[1, 1] * n1 + D[1, 2] * n2)
     t2 += b2 - (D[2, 0] * n0 + D[2, 1] * n1 + D[2, 2] * n2)
+    MN = np.zeros((3, 3))  # M^-1 dn/dnu
+    if md.nonlinear:
+        h, N = hull_forces(md, n0, n1, n2)
+        t0 -= h[0]
+        t1 -= h[1]
+        t2 -= h[2]
+        for k in range(3):
+            for j in range(3):
+                MN[k, j] = Mi[k, 0] * N[0, j] + Mi[k, 1] * N[1, j] + Mi[k, 2] * N[2, j]
     # f: eta_dot = R(psi) nu (2), b_dot = d_dot = 0, nu_dot; the augmented column of A_a
     f = (c * n0 - s * n1, s * n0 + c * n1, n2,
          Mi[0, 0] * t0 + Mi[0, 1] * t1 + Mi[0, 2] * t2,
@@ -277,9 +360,9 @@ def van_loan_matrix(md, x, T, uu, failed):
         set_entry(W, m, j_nu + k, 3, Mi[k, 0] * c - Mi[k, 1] * s, dt)
         set_entry(W, m, j_nu + k, 4, Mi[k, 0] * s + Mi[k, 1] * c, dt)
         set_entry(W, m, j_nu + k, 5, Mi[k, 2], dt)
-        # d nu_dot/dnu = -M^-1 D
+        # d nu_dot/dnu = -M^-1 (D + dn/dnu)
         for j in range(3):
-            set_entry(W, m, j_nu + k, j_nu + j, -MD[k, j], dt)
+            set_entry(W, m, j_nu + k, j_nu + j, -(MD[k, j] + MN[k, j]) if md.nonlinear else -MD[k, j], dt)
     # d nu_dot/dd = M^-1 T(alpha), (7), summed as -dt M^-1 T
     for k in range(3):
         m0, m1, m2 = -dt * Mi[k, 0], -dt * Mi[k, 1], -dt * Mi[k, 2]
@@ -553,7 +636,8 @@ def filter_step(model, status, status_out, x, P, x_out, P_out, inp, failed, pos_
     2. measurement update at t with the channels whose sample counter changed since the last
        step (:func:`update`);
     3. k predictions of dt with the ZOH input u(t), alpha(t), u clipped to +-f_max and 0 for a
-       failed thruster (:func:`predict`); then P := (P + P^T) / 2.
+       failed thruster (:func:`predict`); with md.thr_model, through the thrusters' dynamics
+       (:func:`actuators`, per prediction); then P := (P + P^T) / 2.
 
     model: a :data:`MODEL` record; status: the :data:`STATUS` record before the step, status_out
     the one after it (a second buffer of the caller, which it keeps only if the step succeeds:
@@ -574,12 +658,18 @@ def filter_step(model, status, status_out, x, P, x_out, P_out, inp, failed, pos_
     st.nis, st.nis_dof = 0.0, 0
     if pos_new or head_new:
         x, P, st.nis, st.nis_dof = update(md, st, x, P, inp[0:3], pos_new, head_new)
-    T = thrust_matrix(md, inp[3 + nt:3 + 2 * nt], failed)
     uu = np.empty(nt)  # what the plant can deliver: u clipped to +-f_max, 0 for a failed thruster
-    for i in range(nt):
-        uu[i] = 0.0 if failed[i] else min(max(inp[3 + i], -md.f_max[i]), md.f_max[i])
-    for _ in range(k):
-        x, P = predict(md, x, P, T, uu, failed)
+    if md.thr_model:
+        T = np.empty((3, nt))
+        for _ in range(k):
+            actuators(md, st, inp[3:3 + nt], inp[3 + nt:3 + 2 * nt], failed, T, uu)
+            x, P = predict(md, x, P, T, uu, failed)
+    else:
+        T = thrust_matrix(md, inp[3 + nt:3 + 2 * nt], failed)
+        for i in range(nt):
+            uu[i] = 0.0 if failed[i] else min(max(inp[3 + i], -md.f_max[i]), md.f_max[i])
+        for _ in range(k):
+            x, P = predict(md, x, P, T, uu, failed)
     n = x.shape[0]
     tot = 0.0
     for i in range(n):
