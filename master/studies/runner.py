@@ -17,7 +17,7 @@ import math
 import platform
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from master.engine.execution import Execution, SimulationError
 from master.engine.observers import (
@@ -28,7 +28,9 @@ from master.engine.observers import (
 )
 from master.system import build as _build
 from master.system.scenario import Scenario, ScenarioError, load_scenario
-from master.system.ssd import CONTROLLER_FMUS, controller_ssd_name, load_ssd
+from master.system.mapping import run_setup
+from master.system.paper_system import CONTROLLER_FMUS, controller_ssd_name
+from master.system.ssd import load_ssd
 
 DEFAULT_FMU_DIR = _build.DEFAULT_OUT
 RECORD_INTERVAL = 0.1  # s, rows of timeseries.csv (ISE uses every base tick)
@@ -72,10 +74,10 @@ def ensure_built(fmu_dir: Path | str = DEFAULT_FMU_DIR, names: list[str] | None 
                 raise
             if not quiet:
                 print(f"skipped {n}: {e}")
-    from master.system import ssd as system
+    from master.system.system_files import write_system_files
 
     if todo or not (fmu_dir / "SystemStructure.ssd").is_file():
-        system.write_system_files(fmu_dir)
+        write_system_files(fmu_dir)
     return fmu_dir
 
 
@@ -102,9 +104,13 @@ def run_scenario(scenario: Scenario | str | Path, out_dir: Path | str, fmu_dir: 
                  parameters: dict[str, dict[str, Any]] | None = None,
                  progress: bool = False, plots: bool = True, record_interval: float | None = RECORD_INTERVAL,
                  extra_observers: list | None = None, extra_manipulators: list | None = None,
-                 pacer=None) -> dict[str, Any]:
+                 pacer=None, engine: Callable[..., Execution] = Execution) -> dict[str, Any]:
     """Run a scenario and write its folder; return the summary dict. An FMU
-    failure writes ``summary.json`` with ``"error"`` and re-raises."""
+    failure writes ``summary.json`` with ``"error"`` and re-raises.
+
+    ``engine``: what runs the system, called as :class:`~master.engine.execution.Execution`
+    is (the system, then ``algorithm``, ``parameters``, ``step_sizes``); the benchmark passes
+    its in-process twin here."""
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     sc = sc.with_overrides(duration=stop_time, seed=seed, interpretation=interpretation, parameters=parameters)
     out = Path(out_dir)
@@ -112,17 +118,11 @@ def run_scenario(scenario: Scenario | str | Path, out_dir: Path | str, fmu_dir: 
     fmu_dir = Path(fmu_dir)
     ssd = system_path(sc, fmu_dir, system)
     sysd = load_ssd(ssd)
-    sc.check_against(sysd)
-    fmu_pars = sc.fmu_parameters()
-    for c, h in sc.rates.items():
-        # a sampled-data FMU's own period follows its communication step (dtvsc and mr_ekf
-        # declare Ts, "must equal the communication step"), unless set explicitly
-        if "Ts" in sysd.components[c].variables and "Ts" not in sc.parameters.get(c, {}):
-            fmu_pars.setdefault(c, {})["Ts"] = h
-    ex = Execution(sysd, algorithm=algorithm, parameters=fmu_pars, step_sizes=sc.rates or None)
+    setup = run_setup(sc, sysd, algorithm)  # checked against the FMUs before anything runs
+    ex = engine(sysd, algorithm=algorithm, parameters=setup.parameters, step_sizes=setup.rates or None)
     ise = IseObserver()
     rec = CsvRecorder(out / "timeseries.csv", interval=record_interval)
-    ev = EventManipulator(sc.events())
+    ev = EventManipulator(setup.events)
     ex.add_manipulator(ev)
     ex.add_observer(rec)
     ex.add_observer(ise)
