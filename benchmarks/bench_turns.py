@@ -1,0 +1,187 @@
+"""The wave filter through a turn and move at 10, 20 and 30 % of the thrust capability.
+
+    python -m benchmarks.bench_turns [--scenario case1] [--fractions 0.1 0.2 0.3] [--window 300]
+                                     [--t-move T] [--supply] [--param COMPONENT.NAME=VALUE ...]
+
+Case 1 (station keeping, then at 1000 s the move to (2 m, 2 m, 20 deg)) runs once per share
+``ctrl.ref.capability_fraction`` of each DOF's thrust capability that the controller's
+reference may use (fmus/common/reference.py (R1)-(R4)), in-process (the models without FMI),
+until ``--window`` seconds after the setpoint change (``--t-move T`` moves the change to T s, a
+shorter station keeping before it). Over that window (the turn) it prints:
+
+* refused position fixes and heading samples (``ekf.pos.rejected``, ``ekf.head.rejected``) and
+  gate re-acquisitions (``ekf.gate.reacquired``);
+* the mean NIS of every position fix (2 dof) and heading sample (1 dof) in the window, accepted
+  or not (the gate statistics ``ekf.nis.pos``, ``ekf.nis.head``), with the chi-square 95 %
+  band of the mean of that many samples of a consistent filter, chi2(k N) / N at 2.5 and
+  97.5 %, k the dof and N the count (it takes the samples as independent: a consistent
+  filter's innovations are white);
+* the largest heading estimate error |psi_hat - psi_LF| (deg) against the plant's true LF
+  heading, and the psi ISE over the window (deg^2, the heading setpoint against the plant's
+  total heading, as master.engine.observers.IseObserver's "setpoint" variant).
+
+``--supply`` runs the full-scale supply vessel of master/scenarios/supply_vessel.toml (its
+plant, sea and current) through the same move scaled by the vessel's length (2 m ->
+2 m x 76.2 / 2.27 m), after 600 s of station keeping, with the dtvsc controller as
+``dpcosim vessel-id`` parametrizes it for this vessel (master/studies/vessel_id.py, with the
+capability rule ref.derive = true so that the share applies) and the filter given only what
+describes the vessel, its sensors and the sea from the scenario's [parameters.ekf] (M, D,
+thrusters, Ts, R.*, wave.*): its noise model, covariances and hull damping at their defaults,
+scaled to the vessel by scale.defaults.
+Prints figures; asserts nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+#: the filter's and the plant's signals recorded at every base tick
+SIGNALS = [("ekf", "pos.rejected"), ("ekf", "head.rejected"), ("ekf", "gate.reacquired"), ("ekf", "nis.pos"),
+           ("ekf", "nis.head"), ("ekf", "pos.updates"), ("ekf", "head.updates"), ("ekf", "eta_hat.psi"),
+           ("plant", "eta_lf.psi"), ("plant", "eta.psi"), ("plant", "pos.count"), ("plant", "head.count"),
+           ("ctrl", "eta_ref.psi")]
+#: the supply vessel's filter parameters kept from its scenario: the vessel and its sensors, not tuning
+SUPPLY_KEEP = ("M[", "D[", "n_thrusters", "thruster[", "Ts", "R.", "wave.")
+
+
+class _Record:
+    """Observer: SIGNALS at every tick."""
+
+    def start(self, sim, t0):
+        self.read = sim.reader(SIGNALS)
+        self.t, self.rows = [], []
+
+    def observe(self, sim, tick, t):
+        self.t.append(float(t))
+        self.rows.append([float(v) for v in self.read()])
+
+    def stop(self, sim, t, error):
+        pass
+
+
+def run(sc, fmu_dir: Path) -> dict[str, np.ndarray]:
+    """Run a loaded scenario in-process; the SIGNALS by name, and "t"."""
+    from benchmarks.support.inprocess import InProcessExecution
+    from master.engine.observers import EventManipulator
+    from master.studies.runner import system_path
+    from master.system.ssd import load_ssd
+
+    ssd = system_path(sc, fmu_dir)
+    pars = sc.fmu_parameters()
+    for c, h in (sc.rates or {}).items():  # a sampled-data FMU's period follows its step (master.studies.runner)
+        if c in ("ekf", "ctrl") and "Ts" not in sc.parameters.get(c, {}):
+            pars.setdefault(c, {})["Ts"] = h
+    ex = InProcessExecution(load_ssd(ssd), mode="model", algorithm="gauss-seidel", parameters=pars,
+                            step_sizes=sc.rates or None)
+    ex.add_manipulator(EventManipulator(sc.events()))
+    rec = _Record()
+    ex.add_observer(rec)
+    ex.run(sc.duration)
+    data = np.array(rec.rows)
+    out = {f"{c}.{v}": data[:, i] for i, (c, v) in enumerate(SIGNALS)}
+    out["t"] = np.array(rec.t)
+    return out
+
+
+def turn_figures(d: dict[str, np.ndarray], t0: float, t1: float) -> dict[str, float]:
+    """The figures of the module doc over [t0, t1]."""
+    from scipy.stats import chi2
+
+    t = d["t"]
+    w = (t >= t0) & (t <= t1)
+    i0, i1 = int(np.argmax(w)), int(np.flatnonzero(w)[-1])
+    out = {k: d[f"ekf.{k}"][i1] - d[f"ekf.{k}"][max(i0 - 1, 0)]
+           for k in ("pos.rejected", "head.rejected", "gate.reacquired")}
+    for ch, dof in (("pos", 2), ("head", 1)):  # one NIS per new sample: where the filter's counts moved
+        seen = d[f"ekf.{ch}.updates"] + d[f"ekf.{ch}.rejected"]
+        new = np.r_[False, np.diff(seen) > 0] & w
+        nis = d[f"ekf.nis.{ch}"][new]
+        n = len(nis)
+        out[f"nis.{ch}"] = float(nis.mean()) if n else math.nan
+        out[f"nis.{ch}.n"] = n
+        out[f"nis.{ch}.band"] = tuple(chi2.ppf([0.025, 0.975], dof * n) / n) if n else (math.nan, math.nan)
+    err = np.angle(np.exp(1j * (d["ekf.eta_hat.psi"] - d["plant.eta_lf.psi"])))
+    out["psi_err_max_deg"] = float(np.degrees(np.abs(err[w]).max()))
+    e = np.degrees(np.angle(np.exp(1j * (d["ctrl.eta_ref.psi"] - d["plant.eta.psi"]))))[w]
+    out["psi_ise_deg2"] = float(np.trapezoid(e * e, t[w]) / (t[w][-1] - t[w][0]))
+    return out
+
+
+def _supply(fmu_dir: Path, t_move: float):
+    """The supply vessel's scenario with dtvsc, the filter's tuning removed, a move at t_move."""
+    from fmus.common.vessel import CS3_LENGTH, VesselParams
+    from fmus.dtvsc.fmu import DtvscFmu
+    from master.studies.vessel_id import vessel_parameters
+    from master.system.scenario import load_scenario
+
+    root = Path(__file__).resolve().parent.parent
+    sc = load_scenario(root / "master" / "scenarios" / "supply_vessel.toml")
+    sc.parameters["ekf"] = {k: v for k, v in sc.parameters["ekf"].items() if k.startswith(SUPPLY_KEEP)}
+    vp = VesselParams.from_fmi(sc.parameters["ekf"])
+    th = [(t.x, t.y, t.f_max, t.azimuth, t.alpha0) for t in vp.thrusters]
+    sc.parameters["ctrl"] = {**vessel_parameters(DtvscFmu, vp.M, vp.D, th, L=76.2), "Ts": 0.1, "ref.derive": True}
+    sc.system = "dtvsc"
+    k = 76.2 / CS3_LENGTH
+    sc.setpoints = [[0.0, 0.0, 0.0, 0.0], [t_move, 2.0 * k, 2.0 * k, 20.0]]
+    return sc
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.bench_turns", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenario", default="case1")
+    ap.add_argument("--fractions", type=float, nargs="+", default=[0.1, 0.2, 0.3])
+    ap.add_argument("--window", type=float, default=300.0, help="s after the setpoint change")
+    ap.add_argument("--t-move", type=float, default=None, help="s, the setpoint change (default: the scenario's)")
+    ap.add_argument("--supply", action="store_true", help="the full-scale supply vessel instead (see the doc)")
+    ap.add_argument("--param", action="append", default=[], help="COMPONENT.NAME=VALUE, an extra FMU parameter")
+    ap.add_argument("--fmus", type=Path, default=Path("build/fmus"))
+    a = ap.parse_args(argv)
+    from master.studies.runner import ensure_built
+    from master.system.scenario import load_scenario
+
+    fmu_dir = ensure_built(a.fmus, quiet=True)
+    extra: dict[str, dict] = {}
+    for p in a.param:
+        key, _, val = p.partition("=")
+        comp, _, name = key.partition(".")
+        v = {"true": True, "false": False}.get(val.lower(), None)
+        extra.setdefault(comp, {})[name] = v if v is not None else float(val)
+    if a.supply:
+        t_move = 600.0
+        base = _supply(fmu_dir, t_move)
+    else:
+        base = load_scenario(a.scenario)
+        t_move = max(p[0] for p in base.setpoints)
+        if a.t_move is not None:
+            base.setpoints = [[a.t_move if p[0] == t_move else p[0], *p[1:]] for p in base.setpoints]
+            t_move = a.t_move
+    print(f"{'supply vessel' if a.supply else a.scenario}: setpoint change at {t_move:g} s, window "
+          f"{t_move:g}-{t_move + a.window:g} s; NIS: mean over every sample in the window [chi2 95 % band]")
+    print(f"  {'share':>5s} {'refused pos':>11s} {'refused head':>12s} {'reacq':>5s} "
+          f"{'NIS pos (2 dof)':>26s} {'NIS head (1 dof)':>27s} {'|psi err| max':>13s} {'psi ISE':>9s}")
+    for f in a.fractions:
+        pars = {c: dict(v) for c, v in extra.items()}
+        pars.setdefault("ctrl", {})["ref.capability_fraction"] = f
+        sc = base.with_overrides(duration=t_move + a.window, parameters=pars)
+        r = turn_figures(run(sc, fmu_dir), t_move, t_move + a.window)
+        nis = []
+        for ch in ("pos", "head"):
+            lo, hi = r[f"nis.{ch}.band"]
+            inside = "in" if lo <= r[f"nis.{ch}"] <= hi else "OUT"
+            nis.append(f"{r[f'nis.{ch}']:6.2f} [{lo:.2f}, {hi:.2f}] {inside:>3s}")
+        print(f"  {f:5.2f} {r['pos.rejected']:11.0f} {r['head.rejected']:12.0f} {r['gate.reacquired']:5.0f} "
+              f"{nis[0]:>26s} {nis[1]:>27s} {r['psi_err_max_deg']:10.2f} deg {r['psi_ise_deg2']:9.4f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    from master.engine.threads import limit_blas_threads
+
+    limit_blas_threads()
+    sys.exit(main())
