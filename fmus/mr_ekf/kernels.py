@@ -25,8 +25,9 @@ that ``arr[0].field`` works in plain Python); never a recarray to compiled code 
 unbox). Thruster fields have MAX_THRUSTERS entries, of which the first nt are used, so that the
 types, hence the compiled code, are the same for every vessel.
 
-Rules of this file: a kernel calls only kernels of this file (the compiled cache is keyed by
-this file's content) and takes numpy arrays, records and scalars, never lists. Entry-wise work
+Rules of this file: a kernel calls kernels of this file and shared kernel helpers
+(``wrap_angle`` of fmus/common/geometry.py, :func:`..common.jit.helper`) and takes numpy
+arrays, records and scalars, never lists. Entry-wise work
 on matrices is written as loops: compiled, numpy's array expressions on these sizes (18 to 32)
 cost 1.3 to 3.5 times as much (an allocation and a broadcasting loop each), while the matrix
 products stay BLAS (np.dot).
@@ -37,10 +38,10 @@ import math
 
 import numpy as np
 
+from ..common.geometry import wrap_angle
 from ..common.jit import njit
 from ..common.vessel import MAX_THRUSTERS
 
-TWO_PI = 2.0 * math.pi
 #: Taylor degree 12 with scaling, blocks of 4 (:func:`expm_ps`): ||Z||_1 <= 0.5 after scaling
 PS_THETA = 0.5
 PS_COEF = np.array([[1.0 / math.factorial(4 * j + i) for i in range(4)] for j in range(3)])
@@ -102,15 +103,6 @@ STATUS = np.dtype([
     ("f_thr", "f8", (_NT,)),  # thrust of the actuator model at the step's start (N)
     ("a_thr", "f8", (_NT,)),  # azimuth of the actuator model at the step's start (rad)
 ], align=True)
-
-
-@njit
-def wrap_angle(a):
-    """Wrap an angle to (-pi, pi] (fmus/common/geometry.py wrap_angle, the same operations)."""
-    w = np.fmod(a + math.pi, TWO_PI)
-    if w <= 0.0:
-        w += TWO_PI
-    return w - math.pi
 
 
 # ---------------------------------------------------------------------------
