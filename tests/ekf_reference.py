@@ -269,8 +269,9 @@ class ReferenceFilter:
 # ---------------------------------------------------------------------------
 def kernel_records(f: MrEkf, compiled: bool = False):
     """(a map from a kernel to the form called: itself or its plain-Python source, the model
-    record as that form takes it)."""
-    if compiled:
+    record as that form takes it). compiled: the filter's own path, which is the plain one
+    where the kernels are not compiled (DPCOSIM_JIT=0, no numba)."""
+    if compiled and f._jit:
         return (lambda fn: fn), f._model[0]
     return (lambda fn: fn.py_func), f._model.view(np.recarray)[0]
 

@@ -139,7 +139,7 @@ def _branch(case):
     elif case == "dropout":
         kw = dict(dropout=range(100, 400), pos_every=1)
     elif case == "failures":
-        kw = dict(failures={1: (80, 250), 2: (150, 160)})
+        kw = dict(failures={1: (80, 180), 2: (150, 160)})  # restored within the shorter interpreted run too
     elif case == "multistep":
         kw = dict(h=0.3, outliers={30})
     else:
