@@ -20,6 +20,7 @@
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import shutil
@@ -397,9 +398,11 @@ def run_ekf_truth(p: EkfParams, duration: float, runs: int = 1, seed: int = 0, p
     Ts (pos_every=2 -> 5 Hz at Ts=0.1). pos_dropout=(t0, t1): no position samples in [t0, t1).
     outlier=(t, dn): add dn (m) to the north of the position fix at t.
     offset=(t, dn): add dn (m) to the north of every position fix from t on (a lasting datum shift).
-    Returns a dict of arrays (time axis first)."""
+    Returns a dict of arrays (time axis first). The truth is model (9) as printed, the thrust
+    acting as commanded: the filter's model is made the same (nonlinear, thr_model off)."""
     from fmus.mr_ekf.ekf import MrEkf
 
+    p = dataclasses.replace(p, nonlinear=False, thr_model=False)
     truth = EkfTruth(p, runs, seed)
     filters = [MrEkf(p) for _ in range(runs)]
     for f in filters:  # the filter starts at the prior mean (zeros)
