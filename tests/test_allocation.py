@@ -199,3 +199,67 @@ def test_slew_limited_angles_and_honest_report(seed, rev):
         np.testing.assert_allclose(res.tau_unmet, tau - achieved(res, VP.x, VP.y), atol=1e-9)
         alpha = res.alpha
     assert res.feasible
+
+
+def cs3_held(hold=0.0, k=1.0, slew=math.inf):
+    return ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, reversible=True,
+                                           slew_step=slew, hold_thrust=hold, turn_cost=k))
+
+
+@settings(max_examples=300, deadline=None)
+@given(f=st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)), df=st.tuples(st.floats(-0.05, 0.05),
+       st.floats(-0.05, 0.05)), ap=angle, hold=st.floats(0.05, 2.0))
+def test_held_angle_is_lipschitz_in_the_force(f, df, ap, hold):
+    """The angle rule with a hold moves the angle by at most angle_lipschitz(hold) |dF| for a
+    change dF of the force, wherever the force is, also across zero thrust along the last
+    angle (where the plain rule jumps from +90 to -90 deg): the closed-form bound of its
+    gradient (allocation.angle_lipschitz)."""
+    from fmus.common.allocation import angle_lipschitz, hold_turn
+    a1 = hold_turn(f[0], f[1], ap, hold, math.inf)
+    a2 = hold_turn(f[0] + df[0], f[1] + df[1], ap, hold, math.inf)
+    assert abs(wrap_angle(a2 - a1)) <= angle_lipschitz(hold) * math.hypot(*df) * (1 + 1e-9) + 1e-12
+
+
+def test_plain_rule_jumps_where_the_held_rule_does_not():
+    """A demand whose weighted least-norm solution puts a pure cross force on aft azimuth 1
+    (p = 0 along its last angle 0), changed so that p goes from -1 mN to +1 mN: the plain
+    rule turns that azimuth by about 180 deg between the two (90 deg each way), the held
+    rule (u_hold = 5 % of f_max) by at most angle_lipschitz x |dF|. The demand is built from
+    the closed form z = W^-1 B^T lambda, tau = B W^-1 B^T lambda (W = diag(1/f_max^2),
+    B the extended columns (1, 0, -y), (0, 1, x) per azimuth)."""
+    from fmus.common.allocation import angle_lipschitz
+    B = np.zeros((3, 6))
+    for i in range(3):
+        B[:, 2 * i] = [1.0, 0.0, -VP.y[i]]
+        B[:, 2 * i + 1] = [0.0, 1.0, VP.x[i]]
+    Winv = np.diag(np.repeat(VP.f_max ** 2, 2))
+    lam0 = np.array([VP.y[0], 1.0, 1.0]) * 1e-3  # b_1x . lambda = 0: no force along azimuth 1
+    eps = 1e-3 / VP.f_max[0] ** 2  # lambda change giving +-1 mN along azimuth 1
+    jumps = {}
+    for hold in (0.0, 0.05):
+        A = cs3_held(hold=hold)
+        r = [A.allocate(B @ Winv @ B.T @ (lam0 + sg * eps * np.array([1.0, 0.0, 0.0])), None, np.zeros(3))
+             for sg in (-1.0, 1.0)]
+        jumps[hold] = abs(wrap_angle(r[0].alpha[0] - r[1].alpha[0]))
+    dF = np.linalg.norm((Winv @ B.T)[0:2] @ (2 * eps * np.array([1.0, 0.0, 0.0])))
+    assert jumps[0.0] > math.radians(170)
+    assert jumps[0.05] <= angle_lipschitz(0.05 * VP.f_max[0]) * dF * (1 + 1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_turning_cost_meets_the_demand_and_turns_less(seed):
+    """With a turning cost and no hold, a feasible demand is still met (stage 1 is a least-norm
+    solution of the same constraint Bs y = tau); from angles that can produce any tau, a
+    small change of demand turns the azimuths by less than without the cost."""
+    rng = np.random.default_rng(seed)
+    ap = np.array([rng.uniform(0.3, 1.2), -rng.uniform(0.3, 1.2), rng.uniform(1.2, 1.9)])  # spread: c near 1
+    u = rng.uniform(0.1, 0.3, 3) * VP.f_max
+    tau = thruster_matrix(ap, VP.x, VP.y) @ u + rng.uniform(-0.5, 0.5, 3)
+    turns = {}
+    for k in (1.0, 100.0):
+        res = cs3_held(k=k).allocate(tau, None, ap)
+        assert res.stage == 1
+        assert np.max(np.abs(achieved(res, VP.x, VP.y) - tau)) <= 1e-6
+        turns[k] = np.sum(np.abs([wrap_angle(a - b) for a, b in zip(res.alpha, ap)]))
+    assert turns[100.0] < turns[1.0]

@@ -19,6 +19,10 @@ Method (extended thrust formulation, Fossen 2011 §12.3.3; Johansen & Fossen
   z = W^-1 B^T (B W^-1 B^T)^-1 tau with W = diag(1/f_max^2), i.e. thrust
   shared in proportion to capacity (generalized inverse, Fossen 2011
   (12.245)). Precomputed per failure pattern: one matrix-vector product.
+  With a turning cost (``turn_cost`` k > 1) the weight of each
+  azimuth is not isotropic but taken in the frame of its last angle alpha0:
+  a force (p, q) along and across alpha0 costs (p^2 + k_eff q^2) / f_max^2,
+  so the thrusters prefer the directions they point in (below).
 * Stage 2, only if stage 1 exceeds a limit: the redistributed pseudo-inverse
   (Johansen & Fossen 2013 §3.2): thrusters beyond their limit are fixed at it
   (direction kept) and the rest re-solved (least Q-weighted residual). Accepted
@@ -39,20 +43,62 @@ Method (extended thrust formulation, Fossen 2011 §12.3.3; Johansen & Fossen
 * Failed thrusters (input) are removed from B; their command is 0 thrust at
   the last angle. With all failed, everything is unmet.
 
-Angle choice (slew-aware, documented deviation: the paper does not detail
-allocation): with ``reversible = True`` (propeller can reverse; CS3's DC-motor
-azimuths are modelled with positive and negative thrust at MCLab) the angle is
-kept within 90 deg of the previous command and the thrust is signed, so a
-small change of the demanded force through zero never demands a 180 deg flip.
-With ``reversible = False`` the thrust is >= 0 and alpha = atan2(F_y, F_x); a
-demanded force through zero then does turn the azimuth (limitation, stated).
-A force below 1e-9 f_max keeps the previous angle (no spin at zero thrust).
-With a finite ``slew_step`` (rad per call = azimuth slew rate x Ts) the angle
-command moves at most that far from the previous one, and the thrust is the
-component of the allocated force along the reachable direction: the commands
-are then what the thrusters can realise within one sample (so a filter fed
-with the commands, the plant and the report of tau_ach/unmet agree), and
-the shortfall is reported as unmet.
+Angle choice (documented deviation: the paper does not detail allocation).
+
+* **Reversible propellers** (``reversible = True``: CS3's DC-motor azimuths give
+  positive and negative thrust at MCLab). Each azimuth's force F = (p, q) in
+  the frame of its last angle alpha0 (p along, q across) is turned into an
+  angle change and a signed thrust by
+
+      d = atan(q / p) min(1, |p| / u_hold),  clipped to +-slew_step
+      alpha = alpha0 + d,  u = F . (cos alpha, sin alpha), clipped to +-f_max
+
+  atan(q / p) points the propeller along F or against it (negative thrust),
+  whichever is within 90 deg, so a demand through zero changes the thrust's
+  sign, not the angle. Below ``u_hold`` = ``hold_thrust`` f_max of force along
+  alpha0 the turn is scaled down to 0: where the force along the propeller is
+  near zero its direction is ill-defined, and the plain rule (turn to the
+  force, the way within 90 deg) jumps there from +90 to -90 deg, so that a
+  force change of the size of a sensor's rounding swung the command by two
+  slew steps. The rule above is continuous: |dd| <= (1/2 + pi/2 + 1) |dF| /
+  u_hold for any change dF of the force (``angle_lipschitz``), and the
+  commands are continuous in tau_c. What a held angle does not deliver (the
+  part of q it does not turn for) is reported as unmet.
+* **Turning cost** (stage 1, ``turn_cost`` k). The cost of a force across an
+  azimuth's last angle is k_eff = 1 + (k - 1) c times that of one along it,
+  c = (det(B_0 B_0^T) / det(B_s B_s^T))^(1/3) in [0, 1]: B_0 holds the scaled
+  columns of the thrusters fixed at their last angles, B_s those of the
+  extended formulation (every direction), so c is the geometric mean of what
+  the thrusters can still produce in each direction without turning. Where the
+  last angles can produce any tau (c near 1), a demand is met mostly by thrust
+  along them and the azimuths hold (the thrusters of a DP vessel do not sweep
+  in calm station keeping); near a configuration that cannot (c -> 0, e.g.
+  all azimuths parallel, as at the common start alpha0 = 0) the cost vanishes
+  and the azimuths turn as the isotropic solution says. This is the cost on
+  angle change of the QP allocations of Johansen, Fossen and Berge (2004),
+  "Constrained nonlinear control allocation with singularity avoidance using
+  sequential quadratic programming", IEEE Trans. Control Syst. Technol. 12(1),
+  with their singularity-avoidance term replaced by the factor c, in closed
+  form. ``turn_cost = 1`` and ``hold_thrust = 0`` give the isotropic solution
+  and the plain rule (the angle straight to the force's direction).
+* **Non-reversible propellers**: thrust >= 0 and alpha = atan2(F_y, F_x); a
+  demanded force through zero then does turn the azimuth (limitation, stated).
+  A force below 1e-9 f_max keeps the previous angle (no spin at zero thrust).
+* **Slew.** With a finite ``slew_step`` (rad per call = azimuth slew rate x Ts)
+  the angle command moves at most that far from the previous one, and the
+  thrust is the component of the allocated force along the reachable
+  direction: the commands are then what the thrusters can realise within one
+  sample (so a filter fed with the commands, the plant and the report of
+  tau_ach/unmet agree), and the shortfall is reported as unmet.
+
+Defaults: ``hold_thrust`` = 0 and ``turn_cost`` = 1 (the isotropic solution and the
+plain rule, so that one call from any previous angle meets an attainable demand, as
+the capability analysis needs; the controllers and their FMUs default to the same).
+``python -m benchmarks.bench_hil_precision`` measures what other values give in the
+two-process loop at real sensor precision (e.g. ``hold_thrust`` = 0.05, 5 % of
+f_max: 1.1 N for CS3's aft azimuths; ``turn_cost`` = 100: a generic demand then
+turns a held azimuth by about 1/k rad = 0.6 deg per sample, a tenth of CS3's slew
+step). Neither is a published value.
 """
 from __future__ import annotations
 
@@ -84,6 +130,8 @@ ALLOCATOR = np.dtype([
     ("y", "f8", (MAX_THRUSTERS,)),  # m
     ("f_max", "f8", (MAX_THRUSTERS,)),  # N
     ("tiny", "f8", (MAX_THRUSTERS,)),  # N: TINY f_max, a force below it keeps the last angle
+    ("hold", "f8", (MAX_THRUSTERS,)),  # N: u_hold = hold_thrust f_max (0: the angle straight to the force)
+    ("turn_cost", "f8"),  # 1: k of the turning cost (1: isotropic weights)
     ("azimuth", "u1", (MAX_THRUSTERS,)),  # 1: azimuth, 0: fixed at alpha0 (numba has no bool sub-arrays)
     ("alpha0", "f8", (MAX_THRUSTERS,)),  # rad: direction of a fixed thruster
     ("cos_a0", "f8", (MAX_THRUSTERS,)),  # 1: cos alpha0, sin alpha0 (a fixed thruster's column of (6))
@@ -114,27 +162,130 @@ ALLOCATION = np.dtype([
     ("feasible", "?"),  # |unmet_i| <= feas_i
     ("stage", "i8"),  # 0 none working, 1 pseudo-inverse, 2 redistributed, 3 QCQP exact, 4 least residual
     ("v", "f8", (3,)),  # work: a 3-vector and a product
+    ("A", "f8", (6,)),  # work: upper triangle of stage 1's A with the turning cost (turning_weights)
     ("r", "f8", (3,)),
 ], align=True)
 
 
 @helper
-def stage1(a, pat, t0, t1, t2, w):
-    """Stage 1 (module doc): y = P tau (the weighted least-norm solution, Fossen 2011 (12.245), in
-    variables scaled by capacity) into w.y; True if Bs y meets tau = (t0, t1, t2) within
-    1e-12 (1 + max_i |tau_i / scale_i|) per component (the test skipped where every |tau_i| <
-    pat.big, ThrustAllocator._residual_bound) and no limit is exceeded: |F_i / f_max|^2 <=
-    (1 + 1e-12)^2 per azimuth, lo - 1e-12 <= f / f_max <= 1 + 1e-12 per fixed thruster."""
+def det3(a00, a01, a02, a11, a12, a22):
+    """The determinant of the symmetric 3 x 3 matrix with upper triangle (a00, a01, a02, a11, a12,
+    a22)."""
+    return a00 * (a11 * a22 - a12 * a12) - a01 * (a01 * a22 - a12 * a02) + a02 * (a01 * a12 - a11 * a02)
+
+
+@helper
+def turning_weights(a, pat, alpha_prev, w):
+    """The turning cost of stage 1 (module doc): 1 / k_eff, or 0.0 where it does not apply (k = 1,
+    or a pattern without full row rank: stage 1 is then the isotropic P tau). Writes into w.A the
+    upper triangle of A = Bs K^-1 Bs^T = S_0 + (S - S_0) / k_eff (3 x 3, symmetric), S = Bs Bs^T
+    and S_0 = B_0 B_0^T with each azimuth's pair of columns (b1, b2) turned into the frame of its
+    last angle, b_0 = cos a0 b1 + sin a0 b2 along it and b1 b1^T + b2 b2^T - b_0 b_0^T across."""
+    if not (a.turn_cost > 1.0 and pat.big > 0.0):
+        return 0.0
+    m = pat.m
+    Bs = pat.Bs[:3 * m].reshape((3, m))
+    s00 = s01 = s02 = s11 = s12 = s22 = 0.0  # S
+    f00 = f01 = f02 = f11 = f12 = f22 = 0.0  # S_0
+    for i in range(a.n):
+        j = pat.first[i]
+        if j < 0:
+            continue
+        x0, x1, x2 = Bs[0, j], Bs[1, j], Bs[2, j]
+        if a.azimuth[i]:
+            y0, y1, y2 = Bs[0, j + 1], Bs[1, j + 1], Bs[2, j + 1]
+            s00 += x0 * x0 + y0 * y0
+            s01 += x0 * x1 + y0 * y1
+            s02 += x0 * x2 + y0 * y2
+            s11 += x1 * x1 + y1 * y1
+            s12 += x1 * x2 + y1 * y2
+            s22 += x2 * x2 + y2 * y2
+            c, sn = math.cos(alpha_prev[i]), math.sin(alpha_prev[i])
+            x0, x1, x2 = c * x0 + sn * y0, c * x1 + sn * y1, c * x2 + sn * y2
+        else:
+            s00 += x0 * x0
+            s01 += x0 * x1
+            s02 += x0 * x2
+            s11 += x1 * x1
+            s12 += x1 * x2
+            s22 += x2 * x2
+        f00 += x0 * x0
+        f01 += x0 * x1
+        f02 += x0 * x2
+        f11 += x1 * x1
+        f12 += x1 * x2
+        f22 += x2 * x2
+    dS = det3(s00, s01, s02, s11, s12, s22)
+    if not dS > 0.0:
+        return 0.0
+    ratio = det3(f00, f01, f02, f11, f12, f22) / dS
+    ratio = 0.0 if ratio < 0.0 else (1.0 if ratio > 1.0 else ratio)
+    ik = 1.0 / (1.0 + (a.turn_cost - 1.0) * ratio ** (1.0 / 3.0))
+    A = w.A
+    A[0], A[1], A[2] = f00 + (s00 - f00) * ik, f01 + (s01 - f01) * ik, f02 + (s02 - f02) * ik
+    A[3], A[4], A[5] = f11 + (s11 - f11) * ik, f12 + (s12 - f12) * ik, f22 + (s22 - f22) * ik
+    return ik
+
+
+@helper
+def turning_solution(a, pat, alpha_prev, ik, A, r0, r1, r2, y):
+    """y += K^-1 Bs^T A^-1 r (stage 1 with the turning cost, module doc) for r = (r0, r1, r2) in
+    scaled units: lambda = A^-1 r by the adjugate of the symmetric A (upper triangle A), then per
+    azimuth the pair (g1, g2) = (b1 . lambda, b2 . lambda) weighted by K_i^-1 = e e^T + ik e' e'^T
+    (e along its last angle, e' across), per fixed thruster b . lambda."""
+    a00, a01, a02, a11, a12, a22 = A[0], A[1], A[2], A[3], A[4], A[5]
+    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+    c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
+    d = a00 * c00 + a01 * c01 + a02 * c02
+    l0 = (c00 * r0 + c01 * r1 + c02 * r2) / d
+    l1 = (c01 * r0 + c11 * r1 + c12 * r2) / d
+    l2 = (c02 * r0 + c12 * r1 + c22 * r2) / d
+    m = pat.m
+    Bs = pat.Bs[:3 * m].reshape((3, m))
+    for i in range(a.n):
+        j = pat.first[i]
+        if j < 0:
+            continue
+        g1 = Bs[0, j] * l0 + Bs[1, j] * l1 + Bs[2, j] * l2
+        if a.azimuth[i]:
+            g2 = Bs[0, j + 1] * l0 + Bs[1, j + 1] * l1 + Bs[2, j + 1] * l2
+            c, sn = math.cos(alpha_prev[i]), math.sin(alpha_prev[i])
+            gf, gp = c * g1 + sn * g2, (-sn * g1 + c * g2) * ik
+            y[j] += c * gf - sn * gp
+            y[j + 1] += sn * gf + c * gp
+        else:
+            y[j] += g1
+
+
+@helper
+def stage1(a, pat, t0, t1, t2, w, alpha_prev):
+    """Stage 1 (module doc) into w.y, in variables scaled by capacity: y = P tau (the weighted
+    least-norm solution, Fossen 2011 (12.245)), or with the turning cost the least-norm solution
+    of y^T K y (turning_weights, turning_solution; one step of iterative refinement on its
+    residual). True if Bs y meets tau = (t0, t1, t2) within 1e-12 (1 + max_i |tau_i / scale_i|)
+    per component (for P tau the test skipped where every |tau_i| < pat.big,
+    ThrustAllocator._residual_bound) and no limit is exceeded: |F_i / f_max|^2 <= (1 + 1e-12)^2
+    per azimuth, lo - 1e-12 <= f / f_max <= 1 + 1e-12 per fixed thruster."""
     m = pat.m
     v = w.v
     v[0], v[1], v[2] = t0, t1, t2
     y = w.y[:m]
-    np.dot(pat.P[:3 * m].reshape((m, 3)), v, y)
+    r = w.r
+    Bs = pat.Bs[:3 * m].reshape((3, m))
+    ik = turning_weights(a, pat, alpha_prev, w)
     big = pat.big
+    if ik > 0.0:
+        for j in range(m):
+            y[j] = 0.0
+        turning_solution(a, pat, alpha_prev, ik, w.A, t0, t1, t2, y)
+        np.dot(Bs, y, r)
+        turning_solution(a, pat, alpha_prev, ik, w.A, t0 - r[0], t1 - r[1], t2 - r[2], y)
+        big = 0.0  # the residual is always tested
+    else:
+        np.dot(pat.P[:3 * m].reshape((m, 3)), v, y)
     if not (-big < t0 < big and -big < t1 < big and -big < t2 < big):
         s0, s1, s2 = a.scale[0], a.scale[1], a.scale[2]
-        r = w.r
-        np.dot(pat.Bs[:3 * m].reshape((3, m)), y, r)
+        np.dot(Bs, y, r)
         a0, a1, a2 = abs(t0 / s0), abs(t1 / s1), abs(t2 / s2)
         tol_r = 1e-12 * (1.0 + (a0 if a0 >= a1 and a0 >= a2 else (a1 if a1 >= a2 else a2)))
         if not (abs((r[0] - t0) / s0) <= tol_r and abs((r[1] - t1) / s1) <= tol_r
@@ -155,14 +306,41 @@ def stage1(a, pat, t0, t1, t2, w):
 
 
 @helper
+def hold_turn(fx, fy, ap, hold, slew):
+    """The angle command (rad) of a reversible azimuth from its force (fx, fy) (N) and last angle
+    ap (rad) (module doc): d = atan(q / p) min(1, |p| / hold) with (p, q) the force along and
+    across ap, clipped to +-slew; returns wrap(ap + d). Continuous in (fx, fy): |dd| <=
+    (1/2 + pi/2 + 1) |dF| / hold (angle_lipschitz)."""
+    c, sn = math.cos(ap), math.sin(ap)
+    p, q = fx * c + fy * sn, -fx * sn + fy * c
+    ab = abs(p)
+    d = math.atan(q / p) if ab > 0.0 else 0.0
+    if ab < hold:
+        d *= ab / hold
+    return wrap_angle(ap + clip(d, -slew, slew))
+
+
+def angle_lipschitz(hold: float) -> float:
+    """A bound (rad/N) on how far :func:`hold_turn` moves the angle per newton of change of the
+    force, before the slew clip (which only lowers it): for |p| >= hold, d = atan(q/p) has
+    |grad d| = 1/|F| <= 1/hold; below, d = atan(q/p) |p| / hold has |dd/dp| <= (|p q| / (p^2 +
+    q^2) + pi/2) / hold <= (1/2 + pi/2) / hold and |dd/dq| = p |p| / ((p^2 + q^2) hold) <= 1/hold;
+    so |dd| <= (1/2 + pi/2) |dp| / hold + |dq| / hold <= (1/2 + pi/2 + 1) |dF| / hold, F turned
+    into (p, q) by a rotation (|dp|, |dq| <= |dF|). Across |p| = hold both forms agree, so the
+    bound holds for any change."""
+    return (0.5 + 0.5 * math.pi + 1.0) / hold
+
+
+@helper
 def commands(a, pat, alpha_prev, w):
     """Thrust (N) and angle (rad) commands into w.thrust, w.alpha from the extended-thrust
     variables w.z (N), and the cosine and sine of each angle into w.co, w.si (for T(alpha),
-    (6)). An azimuth: thrust |F_i| at atan2(F_y, F_x); reversible, the angle kept within 90 deg
-    of alpha_prev (the thrust then negative); slew-limited, the angle turned as far as the
-    thruster can in one call and the thrust the force's component along it. A force below
-    TINY f_max keeps the previous angle; a failed thruster: 0 thrust at its last angle; a fixed
-    one: the variable clipped to its range, at alpha0."""
+    (6)). A reversible azimuth with u_hold > 0: the continuous rule of the module doc
+    (hold_turn). Otherwise an azimuth: thrust |F_i| at atan2(F_y, F_x); reversible, the angle
+    kept within 90 deg of alpha_prev (the thrust then negative); slew-limited, the angle turned
+    as far as the thruster can in one call and the thrust the force's component along it. A
+    force below TINY f_max keeps the previous angle; a failed thruster: 0 thrust at its last
+    angle; a fixed one: the variable clipped to its range, at alpha0."""
     rev = a.reversible
     slew = a.slew
     z = w.z
@@ -179,6 +357,13 @@ def commands(a, pat, alpha_prev, w):
         w.alpha[i] = ap
         if j >= 0:
             fx, fy = z[j], z[j + 1]
+            if rev and a.hold[i] > 0.0:
+                al = hold_turn(fx, fy, ap, a.hold[i], slew)
+                ca, sa = math.cos(al), math.sin(al)
+                w.thrust[i] = clip(fx * ca + fy * sa, -fm, fm)
+                w.alpha[i] = al
+                w.co[i], w.si[i] = ca, sa
+                continue
             mag = hypot(fx, fy)
             if fm < mag:
                 mag = fm
@@ -215,7 +400,7 @@ def allocate(a, pat, t0, t1, t2, alpha_prev, w, use_z):
         stage = w.stage
     elif pat.m == 0:  # none working
         stage = 0
-    elif stage1(a, pat, t0, t1, t2, w):
+    elif stage1(a, pat, t0, t1, t2, w, alpha_prev):
         stage = 1
         for j in range(pat.m):
             w.z[j] = pat.cap[j] * w.y[j]
@@ -257,10 +442,18 @@ class AllocatorConfig:
     q_N: float = 10.0  # 1/m^2, weight of the yaw-moment residual against force residuals
     feas_tol: float = 1e-6  # relative tolerance to call tau_c met
     slew_step: float = math.inf  # rad, largest azimuth change per call (slew rate x sample time)
+    # 1, u_hold / f_max of the angle rule; 0: the angle straight to the force, so that one call from any
+    # alpha_prev meets an attainable tau (capability, identification)
+    hold_thrust: float = 0.0
+    turn_cost: float = 1.0  # 1, k of stage 1's turning cost; 1: isotropic weights
 
     def validate(self) -> "AllocatorConfig":
         if not (self.slew_step > 0):
             raise ParameterError(f"'alloc.slew_max' gives {self.slew_step!r} rad per sample: must be > 0")
+        if not (math.isfinite(self.hold_thrust) and 0.0 <= self.hold_thrust <= 1.0):
+            raise ParameterError(f"'alloc.hold_thrust' = {self.hold_thrust!r}: allowed range [0, 1] (fraction of f_max)")
+        if not (math.isfinite(self.turn_cost) and 1.0 <= self.turn_cost <= 1e6):
+            raise ParameterError(f"'alloc.turn_cost' = {self.turn_cost!r}: allowed range [1, 1e6]")
         if not (math.isfinite(self.q_N) and self.q_N > 0):
             raise ParameterError(f"'alloc.q_N' = {self.q_N!r} 1/m2: must be finite and > 0")
         if np.any(~(np.asarray(self.f_max) > 0)):
@@ -303,7 +496,8 @@ class ThrustAllocator:
         n, pad = self.n, [0.0] * (MAX_THRUSTERS - self.n)
         return {"n": n, "reversible": self.cfg.reversible, "slew": self.cfg.slew_step, "lim_sq": self._lim_sq,
                 "scale": self._scale_l, "feas": self._feas_l, "x": self._x_l + pad, "y": self._y_l + pad,
-                "f_max": self._fmax_l + pad, "tiny": self._tiny_l + pad, "azimuth": self._az_l + [False] * len(pad),
+                "f_max": self._fmax_l + pad, "tiny": self._tiny_l + pad,
+                "hold": [self.cfg.hold_thrust * f for f in self._fmax_l] + pad, "turn_cost": self.cfg.turn_cost, "azimuth": self._az_l + [False] * len(pad),
                 "alpha0": self._a0_l + pad, "cos_a0": self._cos_a0_l + pad, "sin_a0": self._sin_a0_l + pad}
 
     def pattern_values(self, failed: list) -> dict:

@@ -103,6 +103,12 @@ def allocation_params(reversible: bool, slew_max: float, q_N: float) -> list[Var
             "assumption for CS3); a large value lets the angle jump", min=1e-6),
         par("alloc.q_N", q_N, "1/m2", "allocation residual weight of the yaw moment vs. forces, in 1/m^2 (heading priority)",
             min=1e-12),
+        par("alloc.hold_thrust", 0.0, "1",
+            "fraction of f_max: below this force along a reversible azimuth's last angle its turn is scaled down to 0 "
+            "(the angle is ill-defined near zero thrust; 0 = the angle straight to the force's direction)", min=0.0, max=1.0),
+        par("alloc.turn_cost", 1.0, "1",
+            "cost of a force across an azimuth's last angle over one along it, where the thrusters at their last angles "
+            "can produce any tau (relaxed to 1 near a configuration that cannot); 1 = isotropic", min=1.0, max=1e6),
         par("alloc.unwrap", False, None,
             "azimuth commands as a continuous angle (each command within pi of the last, no jump at +-180 deg), "
             "for thruster models that filter their angle command; false: wrapped to (-pi, pi]", typ="Boolean"),
