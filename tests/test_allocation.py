@@ -263,3 +263,12 @@ def test_turning_cost_meets_the_demand_and_turns_less(seed):
         assert np.max(np.abs(achieved(res, VP.x, VP.y) - tau)) <= 1e-6
         turns[k] = np.sum(np.abs([wrap_angle(a - b) for a, b in zip(res.alpha, ap)]))
     assert turns[100.0] < turns[1.0]
+
+
+@pytest.mark.parametrize("field,value,name", [("hold_thrust", 1.5, "alloc.hold_thrust"),
+                                              ("hold_thrust", float("nan"), "alloc.hold_thrust"),
+                                              ("turn_cost", 0.5, "alloc.turn_cost")])
+def test_angle_options_out_of_range_are_refused_by_name(field, value, name):
+    from fmus.common.errors import ParameterError
+    with pytest.raises(ParameterError, match=name.replace(".", r"\.")):
+        ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, **{field: value}))
