@@ -125,8 +125,10 @@ def test_actuator_model_follows_the_plants_thrusters(compiled):
     azimuth at the period's end are the plant's to round-off, and the mean generalized force
     the filter takes for the ZOH prediction, T(mean alpha) mean(f), is the plant's mean force
     to second order in the period (within 2 % of the largest thrust here)."""
-    from fmus.common.vessel import Thruster, VesselParams
-    from fmus.vessel_plant.thrusters import ThrusterBank
+    from fmus.common import jit
+    from fmus.common.vessel import MAX_THRUSTERS, Thruster, VesselParams
+    from fmus.vessel_plant.kernels import STAGE
+    from fmus.vessel_plant.thrusters import PLAN, THRUSTERS, ThrusterBank, thrusters_at
 
     v = VesselParams(thrusters=[Thruster(-0.8, 0.1, 20.0, True, 0.0), Thruster(-0.8, -0.1, 20.0, True, 0.0),
                                 Thruster(0.6, 0.0, 10.0, False, 1.2)])
@@ -135,16 +137,32 @@ def test_actuator_model_follows_the_plants_thrusters(compiled):
     p = f.p
     bank = ThrusterBank(v.x, v.y, v.f_max, v.azimuth, v.alpha0, p.thr_T, p.thr_slew, 0)
     st = f._status.copy() if compiled else f._status.copy().view(np.recarray)
+    # the plant's step (T1)-(T3), run as plain Python on its own records
+    plant_step = getattr(thrusters_at, "py_func", thrusters_at)
+    tr, pl = jit.Record(THRUSTERS), jit.Record(PLAN)
+    for name, val in bank.record_values().items():
+        cur = getattr(tr, name)
+        if isinstance(cur, np.ndarray):
+            cur[:len(val)] = val
+        else:
+            setattr(tr, name, val)
+    stages = [jit.Record(STAGE) for _ in range(2001)]
+    f_now, a_now = np.zeros(MAX_THRUSTERS), np.zeros(MAX_THRUSTERS)
+    f_now[:3], a_now[:3] = bank.f0, bank.alpha_start
     cmds = [([15.0, -5.0, 8.0], [2.97, -0.5, 0.0])] * 40 + [([-30.0, 12.0, -8.0], [-1.0, 0.3, 0.0])] * 30
     dt = p.Ts
     for j, (u, al) in enumerate(cmds):
         failed = np.array([False, j >= 50, False])
         T, uu = np.empty((3, 3)), np.empty(3)
         k(K.actuators)(md, st[0], np.array(u), np.array(al), failed, T, uu)
-        plan = bank.plan(u, al, failed)
         s = np.linspace(0.0, dt, 2001)
-        X, Y, N, f_end, a_end = bank.evaluate(plan, s)
-        bank.f, bank.alpha = f_end, a_end
+        for sk, stage in zip(s, stages):
+            stage.s = sk
+        plant_step(tr, pl, f_now, a_now, np.asarray(u, float), np.asarray(al, float), failed.astype(float),
+                   stages, len(s))
+        f_end, a_end = pl.f_end[:3].copy(), pl.a_end[:3].copy()
+        X, Y, N = (np.array([getattr(stage, c) for stage in stages]) for c in "XYN")
+        f_now[:3], a_now[:3] = f_end, a_end
         np.testing.assert_allclose(st[0]["f_thr"][:3], f_end, rtol=0, atol=1e-12)
         np.testing.assert_allclose(np.angle(np.exp(1j * (st[0]["a_thr"][:3] - a_end))), 0.0, atol=1e-12)
         tau_plant = [np.trapezoid(c, s) / dt for c in (X, Y, N)]
