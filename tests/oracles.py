@@ -45,6 +45,31 @@ def prefilter_vector(p, eta_d, eta_d_dot, eta_star):
     return eta_d, v
 
 
+def track_vector(p, eta_d, eta_d_dot, eta_star):
+    """One sample of the reference track (fmus/common/reference.py, mode 2) in vector form: the
+    track's body velocity nu_d = R(psi_d)^T eta_d_dot moved toward the braking profile of the
+    body-axis error, within rho* (20) and V (21); then eta_d advanced by R(psi_d(k)) nu_d(k)."""
+    Ts = p.Ts
+    V, rs = np.asarray(p.V, float), np.asarray(p.rho_star, float)
+    d = np.array(eta_d, float)
+    c, s = math.cos(d[2]), math.sin(d[2])
+    v = np.asarray(eta_d_dot, float)
+    b = np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])  # R(psi_d)^T eta_d_dot
+    w = np.asarray(eta_star, float)[:2] - d[:2]
+    x = np.array([c * w[0] + s * w[1], -s * w[0] + c * w[1], wrap_angle(float(eta_star[2]) - d[2])])
+    W = np.array([min(V[0], V[1])] * 2 + [V[2]])  # translation at the weaker axis' bounds
+    q = np.array([min(rs[0], rs[1])] * 2 + [rs[2]])
+    g = np.zeros(3)
+    for i in range(3):
+        a = abs(x[i])
+        g[i] = 0.0 if a == 0.0 else math.copysign(min(W[i], math.sqrt(2.0 * (q[i] / Ts) * a), a / Ts), x[i])
+    b = b + np.minimum(np.maximum(g - b, -q), q)  # (20)
+    psi = wrap_angle(d[2] + Ts * b[2])
+    c, s = math.cos(psi), math.sin(psi)
+    v = np.array([c * b[0] - s * b[1], s * b[0] + c * b[1], b[2]])  # R(psi_d) nu_d, (2)
+    return np.array([d[0] + Ts * v[0], d[1] + Ts * v[1], psi]), v
+
+
 def reference_velocity_vector(p, eta_d, eta_d_dot, eta_hat, nu_star_prev):
     """nu* of (19)-(21): R(psi)^T (eta_d_dot + K e), e = eta_d - eta_hat (heading wrapped), clipped
     to V (21), its change to rho* (20). Returns (nu*, e)."""
@@ -80,6 +105,8 @@ class ReferenceVector:
             eta_d = eta_star.copy()
             eta_d[2] = wrap_angle(eta_d[2])
             v = np.zeros(3)
+        elif p.mode == 2:
+            eta_d, v = track_vector(p, eta_d0, v0, eta_star)
         else:
             eta_d, v = prefilter_vector(p, eta_d0, v0, eta_star)
         nu, e = reference_velocity_vector(p, eta_d, v, eta_hat, nu0)

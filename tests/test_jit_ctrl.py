@@ -38,6 +38,7 @@ VARIANTS = {
     "default": {},
     "nu_difference": dict(nu_source=1),
     "prefilter_delay": dict(delay_predict=2, ref=ReferenceParams(mode=1, start=1, eta0=(0.5, -0.2, 3.0))),
+    "track": dict(ref=ReferenceParams(mode=2, start=1, eta0=(0.5, -0.2, 3.0))),
     "fixed_thruster_irreversible": dict(
         reversible=False, vessel=VesselParams(thrusters=[Thruster(-0.789, 0.11, 21.9, True, 0.0),
                                                          Thruster(-0.789, -0.11, 21.9, True, 0.0),
@@ -250,7 +251,7 @@ def test_law_is_its_vector_form_inside_and_outside_the_band(form):
     assert inside > 50 and outside > 50
 
 
-@pytest.mark.parametrize("mode", [0, 1])
+@pytest.mark.parametrize("mode", [0, 1, 2])
 def test_reference_is_its_vector_form(mode):
     """ReferenceGenerator (reference_sample, as plain Python) against the vector form (18)-(21) of
     tests/oracles.py, bit for bit, with both bounds (20), (21) active and the heading error wrapped

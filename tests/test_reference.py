@@ -136,7 +136,7 @@ def test_defaults_are_the_rule_for_cs3():
 
 
 def test_bad_reference_parameters_are_named():
-    for kw, name in ((dict(mode=2), "ref.mode"), (dict(start=3), "ref.start"),
+    for kw, name in ((dict(mode=3), "ref.mode"), (dict(start=3), "ref.start"),
                      (dict(capability_fraction=0.0), "ref.capability_fraction"),
                      (dict(eta0=(0.0, math.nan, 0.0)), "ref.eta0.e")):
         with pytest.raises(ParameterError, match=name.replace(".", r"\.")):

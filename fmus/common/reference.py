@@ -26,7 +26,28 @@ Two forms, selected by ``mode``:
    bounded by (21) and (20) as in the direct form. This is the form the project
    used before the paper's form became the default.
 
-Heading errors are wrapped to (-pi, pi] in both forms: a setpoint across
+2. **Reference track (option).** The paper's objective O of Sec. 4.3 is "a
+   reference position eta* ... or a reference track eta*(k)", with the
+   specifications SP (20)-(21) on the reference velocity and acceleration.
+   This form makes that track: eta_d(k) moves toward the setpoint eta* with its
+   own body-frame velocity nu_d(k) = R(psi_d(k))^T eta_d_dot(k), (2), bounded
+   per DOF by the same V (21) and rho* (20):
+       x(k)   = R(psi_d(k-1))^T (eta* - eta_d(k-1))     (heading error wrapped)
+       g_i    = copysign(min(W_i, sqrt(2 a_i |x_i|), |x_i| / Ts), x_i),  a_i = q_i / Ts
+       nu_d(k) = nu_d(k-1) + sat_q(g - nu_d(k-1))       so |nu_d| <= V, |Delta nu_d| <= rho*
+   with W_r = V_r, q_r = rho*_r in yaw and, for both surge and sway, W = min(V_u, V_v),
+   q = min(rho*_u, rho*_v): a translation at the weaker axis' bounds, so that a move's speed
+   does not depend on its direction to the hull. (Surge's linear damping D_11 is small: (R2)
+   gives V_u = 0.96 m/s for CS3, 5.3 m/s full scale, far beyond DP speeds and the linear
+   damping's range; a track at V_u took thrust from yaw and lost 35 deg of heading in a 2.9 m
+   Case 3 move from the origin. The direct form never reaches V_u on DP moves, K_u being 0.066 1/s.)
+       psi_d(k) = psi_d(k-1) + Ts r_d(k);  (n_d, e_d)(k) = (n_d, e_d)(k-1) + Ts R(psi_d(k)) (u_d, v_d)(k)
+   (a braking profile per body axis: the track stops at eta* without
+   overshoot in the continuous limit). Then, as in the pre-filter form,
+       nu*_raw = R(psi)^T (eta_d_dot + K (eta_d - eta_hat)),
+   bounded by (21) and (20). The track starts as the pre-filter does (``start``).
+
+Heading errors are wrapped to (-pi, pi] in all forms: a setpoint across
 +-180 deg turns the short way.
 
 **K, V and rho* from capability (``derive = True``, the default).** One rule
@@ -66,7 +87,7 @@ from .jit import helper
 from .variables import Var
 
 
-MODE_DIRECT, MODE_PREFILTER = 0, 1
+MODE_DIRECT, MODE_PREFILTER, MODE_TRACK = 0, 1, 2
 CAPABILITY_FRACTION = 0.1  # 1, f of (R1)-(R2): share of the thrust capability a move may use
 _POLYGON_SIDES = 180  # thruster disc |F| <= f_max as a circumscribed 180-gon (thrust over-estimated < 0.02 %)
 
@@ -156,7 +177,7 @@ class ReferenceParams:
     """
 
     Ts: float = 0.1  # s, sample time
-    mode: int = MODE_DIRECT  # 0: paper's direct form (18)-(21); 1: pre-filter reference model
+    mode: int = MODE_DIRECT  # 0: paper's direct form (18)-(21); 1: pre-filter reference model; 2: track (20)-(21)
     derive: bool = True  # K, V, rho* from M, D and the thrusters, (R1)-(R4)
     capability_fraction: float = CAPABILITY_FRACTION  # 1, f in (R1)-(R2)
     speed_max: float = 0.055  # m/s, pre-filter translational speed
@@ -176,8 +197,9 @@ class ReferenceParams:
                 raise ParameterError(f"'{name}' = {val!r} {unit}: must be finite and {rel}")
 
         pos("Ts", self.Ts, "s")
-        if self.mode not in (MODE_DIRECT, MODE_PREFILTER):
-            raise ParameterError(f"'ref.mode' = {self.mode!r}: allowed values 0 (paper's direct form) or 1 (pre-filter)")
+        if self.mode not in (MODE_DIRECT, MODE_PREFILTER, MODE_TRACK):
+            raise ParameterError(f"'ref.mode' = {self.mode!r}: allowed values 0 (paper's direct form), 1 (pre-filter) "
+                                 "or 2 (reference track)")
         if self.start not in (0, 1):
             raise ParameterError(f"'ref.start' = {self.start!r}: allowed values 0 (first eta_hat) or 1 (ref.eta0.*)")
         if not (math.isfinite(self.capability_fraction) and 0.0 < self.capability_fraction <= 1.0):
@@ -241,7 +263,7 @@ def reference_start_values(params) -> dict:
 
 #: the reference's constants, a kernel record (fmus/common/jit.py): ReferenceParams once resolved
 REFERENCE = np.dtype([
-    ("mode", "i8"),  # 0: direct form (18)-(21), 1: pre-filter reference model
+    ("mode", "i8"),  # 0: direct form (18)-(21), 1: pre-filter reference model, 2: reference track
     ("start", "i8"),  # 0: from the first eta_hat, 1: from eta0
     ("eta0", "f8", (3,)),  # m, m, rad: start of the pre-filter when start = 1
     ("Kp", "f8", (3,)),  # 1/s: K of nu* (n, e, psi)
@@ -319,14 +341,39 @@ def prefilter(r, d0, d1, d2, v0, v1, v2, s0, s1, s2):
 
 
 @helper
+def track(r, d0, d1, d2, v0, v1, v2, s0, s1, s2):
+    """One sample of the reference track (mode 2, module doc): eta_d = (d0, d1, d2) (m, m, rad)
+    with eta_d_dot = (v0, v1, v2) = R(d2) nu_d (m/s, m/s, rad/s, earth frame) moved toward
+    eta* = (s0, s1, s2); its body velocity nu_d within V (21), the change of nu_d within rho*
+    (20), per DOF. Returns the new (d0, d1, d2, v0, v1, v2)."""
+    Ts = r.Ts
+    c, s = math.cos(d2), math.sin(d2)
+    b0, b1, b2 = c * v0 + s * v1, -s * v0 + c * v1, v2  # nu_d(k-1) = R(psi_d(k-1))^T eta_d_dot(k-1)
+    w0, w1 = s0 - d0, s1 - d1
+    x0, x1, x2 = c * w0 + s * w1, -s * w0 + c * w1, wrap_angle(s2 - d2)  # the error in the track's body axes
+    vt = min(r.V[0], r.V[1])  # translation: the weaker body axis' bounds in both (module doc)
+    rt = min(r.rho_star[0], r.rho_star[1])
+    g0 = axis_target(x0, vt, rt / Ts, Ts)
+    g1 = axis_target(x1, vt, rt / Ts, Ts)
+    g2 = axis_target(x2, r.V[2], r.rho_star[2] / Ts, Ts)
+    b0 = b0 + clip(g0 - b0, -rt, rt)  # (20), within rho*_u and rho*_v
+    b1 = b1 + clip(g1 - b1, -rt, rt)
+    b2 = b2 + clip(g2 - b2, -r.rho_star[2], r.rho_star[2])
+    d2 = wrap_angle(d2 + Ts * b2)
+    c, s = math.cos(d2), math.sin(d2)
+    v0, v1 = c * b0 - s * b1, s * b0 + c * b1  # eta_d_dot(k) = R(psi_d(k)) nu_d(k), (2)
+    return d0 + Ts * v0, d1 + Ts * v1, d2, v0, v1, b2
+
+
+@helper
 def reference_sample(r, started, prev, new, h0, h1, h2, s0, s1, s2, c, s):
     """One sample of the reference (18)-(21) from the state ``prev`` (a record with eta_d,
     eta_d_dot, nu_star, unused unless ``started``) into ``new`` (the same fields), for eta_hat =
     (h0, h1, h2) (m, m, rad) and the setpoint eta* = (s0, s1, s2); c, s: cos and sin of h2.
     Returns e = eta_d - eta_hat (heading wrapped), what (29) integrates.
 
-    Direct form: eta_d = eta* (heading wrapped), eta_d_dot = 0. Pre-filter: eta_d starts at eta0
-    (start = 1) or at the first eta_hat. Then nu* = R(psi)^T (eta_d_dot + K e) clipped to V (21),
+    Direct form: eta_d = eta* (heading wrapped), eta_d_dot = 0. Pre-filter and track: eta_d starts
+    at eta0 (start = 1) or at the first eta_hat. Then nu* = R(psi)^T (eta_d_dot + K e) clipped to V (21),
     its change from the last nu* (0 before the first sample) clipped to rho* (20)."""
     if started:
         p0, p1, p2 = prev.nu_star[0], prev.nu_star[1], prev.nu_star[2]
@@ -345,7 +392,10 @@ def reference_sample(r, started, prev, new, h0, h1, h2, s0, s1, s2, c, s):
             else:
                 d0, d1, d2 = h0, h1, wrap_angle(h2)
             v0 = v1 = v2 = 0.0
-        d0, d1, d2, v0, v1, v2 = prefilter(r, d0, d1, d2, v0, v1, v2, s0, s1, s2)
+        if r.mode == MODE_TRACK:
+            d0, d1, d2, v0, v1, v2 = track(r, d0, d1, d2, v0, v1, v2, s0, s1, s2)
+        else:
+            d0, d1, d2, v0, v1, v2 = prefilter(r, d0, d1, d2, v0, v1, v2, s0, s1, s2)
     e0, e1, e2 = d0 - h0, d1 - h1, wrap_angle(d2 - h2)
     q0 = v0 + r.Kp[0] * e0
     q1 = v1 + r.Kp[1] * e1

@@ -15,7 +15,7 @@ One sample k (at time t = k Ts), all computed from the inputs at t:
    N.m): tau_I(k) = sat(tau_I(k-1) + K_I Ts (eta_d(k-1) - eta(k-1))), heading
    error wrapped. eta_d is the reference's output: the setpoint eta* in the
    paper's direct form (ref.mode 0, as printed), the pre-filter trajectory in
-   ref.mode 1 (a move then does not wind the integral up). Deviations from the
+   ref.mode 1 and the reference track in ref.mode 2 (a move then does not wind the integral up). Deviations from the
    printed (29): each component is clamped to
    |tau_I,j| <= tau_I_max_j; and it is frozen in an earth-frame component
    while the last allocation left an unmet force in that component with the

@@ -59,8 +59,9 @@ class DtvscFmu(FmuAdapter):
             v.append(_par(f"theta.{d}", _D.theta[i], "1", f"discontinuous term (27) gain theta, {d}; |theta| < 1"))
         v += [
             _par("ref.mode", _R.mode, None, "reference velocity nu*: 0 = paper's direct form nu* = sat(R^T K (eta* - eta_hat)) "
-                 "(18)-(21); 1 = pre-filter reference model eta_d, then nu* = R^T (eta_d_dot + K (eta_d - eta_hat))",
-                 typ="Integer", min=0, max=1),
+                 "(18)-(21); 1 = pre-filter reference model eta_d, then nu* = R^T (eta_d_dot + K (eta_d - eta_hat)); "
+                 "2 = reference track eta_d with its body velocity within V (21) and rho* (20), then nu* as in 1",
+                 typ="Integer", min=0, max=2),
             _par("ref.derive", _R.derive, None, "true: K, V and rho* from M, D and the thrusters (capability rule R1-R4, "
                  "docs/fmus/dtvsc_model.md), ignoring ref.Kp.*, V.*, rho_star.*; false: use those as given", typ="Boolean"),
             _par("ref.capability_fraction", _R.capability_fraction, "1", "share f of each DOF's thrust capability a move may "
