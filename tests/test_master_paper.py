@@ -31,7 +31,7 @@ def test_paper_table3_holds_the_papers_values():
 def test_paper_command_writes_table3_beside_the_paper(system_dir, tmp_path, capsys):
     out = tmp_path / "paper"
     rc = cli_main(["paper", "--out", str(out), "--fmus", str(system_dir), "--stop-time", "4",
-                   "--cases", "case1", "case2", "--jobs", "1"])
+                   "--cases", "case1", "case2", "--jobs", "1", "--beside", "froude", "--readings"])
     assert rc == 0
     t3 = json.loads((out / "table3.json").read_text())
     assert set(t3) == {"case1", "case2"}
@@ -73,6 +73,35 @@ def test_paper_command_writes_table3_beside_the_paper(system_dir, tmp_path, caps
     for d, said in zip(DOFS, m.groups()):
         assert said == ("yes" if t3["case2"][d] > t3["case1"][d] else "NO"), (d, said, t3)
     assert (out / "fig3_case1_path_ne.png").is_file()
+
+
+def test_paper_command_prints_every_reading(system_dir, tmp_path, capsys):
+    """Every reading of READINGS is run (Case 3, which all of them change), lands in
+    table3_all.json with its own run's ISE, has its row in table3.md and in the printed table; the
+    argued reading sits beside the Sim column under the unscaled sea and beside Exp under the
+    tank's."""
+    from master.studies.paper import READINGS, readings_rows
+
+    out = tmp_path / "paper"
+    rc = cli_main(["paper", "--out", str(out), "--fmus", str(system_dir), "--stop-time", "3", "--cases", "case3",
+                   "--jobs", "2", "--wave-model", "identified"])
+    assert rc == 0
+    allt = json.loads((out / "table3_all.json").read_text())
+    assert allt["beside_paper"]["interpretation"] == "unscaled"
+    assert set(allt["readings"]) == set(READINGS)
+    for r in READINGS:
+        summ = json.loads((out / "readings" / r / "case3" / "summary.json").read_text())
+        assert allt["readings"][r]["case3"]["setpoint"] == summ["ise"] and summ["interpretation"] == "unscaled"
+    rows = readings_rows(allt)
+    assert [(r["name"], r["column"]) for r in rows[:2]] == [("unscaled", "sim"), ("froude", "exp")]
+    assert [r["name"] for r in rows[2:]] == list(READINGS)
+    md = (out / "table3.md").read_text()
+    printed = capsys.readouterr().out
+    for r in READINGS:
+        assert f"| {r}: {READINGS[r][0]} |" in md
+        assert any(ln.split()[:2] == [r[:14], "sim"] for ln in printed.splitlines() if ln.split()), r
+    # a reading changes its run: Case 3 from the origin has the 2.9 m move in its first seconds
+    assert allt["readings"]["case3-origin"]["case3"]["setpoint"]["n"] > 10 * allt["ours"]["unscaled"]["case3"]["setpoint"]["n"]
 
 
 def line_of(text: str, fields: list[str]) -> str:

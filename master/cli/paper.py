@@ -2,17 +2,20 @@
 
 Builds the FMUs (into ``OUT/fmus``, if missing or stale), runs Cases 1-3
 (2000 s each) through them via FMI under BOTH readings of Table 1 (sea state
-Froude-scaled to 1:30, and unscaled), prints our ISE beside the paper's
-Table 3 (Sim and Exp columns) and writes:
+Froude-scaled to 1:30, the tank's, set beside the Exp column; and unscaled, set
+beside the Sim column), then the other readings of the paper's text
+(``--readings``, one choice changed each, master/studies/paper.py READINGS),
+prints our ISE beside the paper's Table 3 and the readings table, and writes:
 
 * ``OUT/table3.json``: ``{"case1": {"n", "e", "psi"}, ...}`` for the
-  interpretation set beside the paper (default ``froude``, see ``--beside``)
+  interpretation set beside the paper (default ``unscaled``, see ``--beside``)
   and the ISE variant against the step setpoint;
-* ``OUT/table3_all.json``: every interpretation and ISE variant;
+* ``OUT/table3_all.json``: every interpretation, reading and ISE variant;
 * ``OUT/table3.md``: the same as markdown tables;
-* ``OUT/<interpretation>/<case>/``: each run folder (timeseries.csv,
+* ``OUT/<interpretation>/<case>/``, ``OUT/readings/<reading>/<case>/``: each run folder (timeseries.csv,
   summary.json, plots); ``OUT/fig3_case1_*.png`` and ``OUT/fig4_case3_*.png``
-  copy the plots that correspond to the paper's Figures 3 and 4.
+  copy the plots that correspond to the paper's Figures 3 and 4 (path, heading,
+  and a zoom on each move and turn, ``*_zoom_<k>.png``).
 """
 from __future__ import annotations
 
@@ -22,7 +25,7 @@ import shutil
 import time
 from pathlib import Path
 
-from master.studies.paper import CASES, markdown, print_table, run_all, tables
+from master.studies.paper import READINGS, CASES, markdown, print_readings, print_table, run_all, run_readings, tables
 from master.system.scenario import INTERPRETATIONS, params_from_options
 
 
@@ -30,8 +33,9 @@ def add_arguments(p):
     p.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder (default results/paper)")
     p.add_argument("--controller", default="dtvsc",
                    help="controller: dtvsc (the paper's), pid (dp_pid FMU) or a PATH.ssd with the same interface")
-    p.add_argument("--beside", choices=INTERPRETATIONS, default="froude",
-                   help="Table 1 interpretation set beside the paper's Table 3 (default froude)")
+    p.add_argument("--beside", choices=INTERPRETATIONS, default="unscaled",
+                   help="Table 1 interpretation set beside the paper's Table 3 Sim column (default unscaled: the "
+                        "paper's simulations could use Table 1 as printed; the tank's sea is the Froude-scaled one)")
     p.add_argument("--interpretations", nargs="+", choices=INTERPRETATIONS, default=list(INTERPRETATIONS),
                    help="interpretations to run (default both)")
     p.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
@@ -46,6 +50,9 @@ def add_arguments(p):
                    help="filter wave model (4): identified in the loop from the scenario's first guess (the "
                         "paper's Sec. 2.2, the cases' default), the sea's true peak, or both (default; the "
                         "true-peak reading is run for --beside only)")
+    p.add_argument("--readings", nargs="*", choices=list(READINGS), default=list(READINGS), metavar="READING",
+                   help="other readings of the paper, one choice changed each, run under the Sim sea (default all: "
+                        + ", ".join(READINGS) + "; none with an empty list)")
     p.add_argument("--param", action="append", default=[], metavar="COMP.VAR=VALUE",
                    help="FMI parameter override for every case, repeatable (e.g. plant.thr.slew=10)")
 
@@ -70,6 +77,12 @@ def main(args) -> int:
         allt["ours_true_peak"] = {beside: {c: {"setpoint": r["ise"], "trajectory": r["ise_trajectory"]}
                                            for c, r in res_tp[beside].items()}}
     overrides = params_from_options(args.param)
+    if args.readings and args.controller == "dtvsc":  # one choice changed per reading (master/studies/paper.py)
+        rr = run_readings(out, readings=args.readings, cases=args.cases, stop_time=args.stop_time,
+                          algorithm=args.algorithm, jobs=args.jobs, fmu_dir=args.fmus, parameters=overrides or None,
+                          wave_model=first)
+        allt["readings"] = {r: {c: {"setpoint": s["ise"], "trajectory": s["ise_trajectory"]} for c, s in cs.items()}
+                            for r, cs in rr.items()}
     allt["parameter_overrides"] = overrides
     allt["controller"] = args.controller
     md = markdown(allt)  # table3.md from exactly what table3_all.json holds
@@ -80,10 +93,12 @@ def main(args) -> int:
     (dest / "table3.md").write_text(md)
     for c, fig in (("case1", "fig3"), ("case3", "fig4")):
         run = dest / beside / c
-        for name in ("path_ne", "heading"):
+        zooms = sorted(p.stem for p in run.glob("zoom_*.png")) if run.is_dir() else []
+        for name in ("path_ne", "heading", *zooms):
             if (run / f"{name}.png").is_file():
                 shutil.copyfile(run / f"{name}.png", dest / f"{fig}_{c}_{name}.png")
     print_table(res, beside)
+    print_readings(allt)
     if res_tp is not None:
         print("\nWith the filter handed the true sea peak (identification off):")
         print_table(res_tp, beside)

@@ -31,6 +31,40 @@ PAPER_TABLE3 = {
 FACTOR = 2.0  # reproduction aim: within x2 of the paper's Sim column (the paper itself claims "same order of magnitude")
 
 
+#: The other readings of the paper's text, each one choice changed from the argued reading (the
+#: case files' defaults, docs/RESULTS.md "Readings"), run under the Sim column's sea (unscaled
+#: Table 1): name -> (what it changes, {case or "*": {component: {variable: value}}}). A case a
+#: reading does not change (Case 3's start) is not run again: its row carries the argued cell.
+_ORIGIN = {"plant": {"eta0.n": 0.0, "eta0.e": 0.0}, "ekf": {"eta0.n": 0.0, "eta0.e": 0.0},
+           "ctrl": {"ref.eta0.n": 0.0, "ref.eta0.e": 0.0}}
+READINGS = {
+    "direct": ("reference: nu* = sat(R^T K (eta* - eta_hat)) of the setpoint, no track (ref.mode 0)",
+               {"*": {"ctrl": {"ref.mode": 0}}}),
+    "prefilter": ("reference: pre-filter with fixed DP-move bounds, 0.055 m/s, 5 deg/s (ref.mode 1)",
+                  {"*": {"ctrl": {"ref.mode": 1}}}),
+    "case3-origin": ("Case 3 starts at the tank origin at 59.04 deg, not at its first setpoint",
+                     {"case3": _ORIGIN}),
+    "waves-150": ("waves travel towards 150 deg (30 deg off the bow at psi 0), not 180",
+                  {"*": {"plant": {"sea.dir": 2.6179938779914944}}}),
+    "waves-90": ("waves travel towards 90 deg (beam seas at psi 0), not 180",
+                 {"*": {"plant": {"sea.dir": 1.5707963267948966}}}),
+}
+READINGS_SEA = "unscaled"  # the readings are set beside the Sim column, whose sea is Table 1 as printed
+
+
+def reading_parameters(reading: str, case: str, base: dict | None = None) -> dict | None:
+    """The FMI overrides of ``reading`` for ``case`` on top of ``base``; None if the reading
+    does not change that case."""
+    spec = READINGS[reading][1]
+    add = spec.get(case, spec.get("*"))
+    if add is None:
+        return None
+    out = {c: dict(v) for c, v in (base or {}).items()}
+    for comp, pars in add.items():
+        out.setdefault(comp, {}).update(pars)
+    return out
+
+
 WAVE_MODELS = ("identified", "true-peak")  # the filter's wave model (4): identified in the loop | the sea's peak
 
 
@@ -109,6 +143,113 @@ def run_all(out: Path, controller: str = "dtvsc", interpretations=INTERPRETATION
     return res
 
 
+def run_readings(out: Path, readings=tuple(READINGS), cases=CASES, stop_time=None, algorithm="gauss-seidel",
+                 jobs=1, fmu_dir: Path | None = None, quiet=False, parameters: dict | None = None,
+                 wave_model: str = "identified") -> dict:
+    """Run each reading of :data:`READINGS` (under :data:`READINGS_SEA`) on the cases it changes, in
+    parallel; return {reading: {case: summary}}. Folders ``OUT/readings/<reading>/<case>``."""
+    from master.studies.runner import ensure_built
+
+    fmu_dir = ensure_built(fmu_dir or out / "fmus", quiet=quiet, rebuild_stale=fmu_dir is None)
+    tasks = []
+    for r in readings:
+        for c in cases:
+            pars = reading_parameters(r, c, parameters)
+            if pars is not None:
+                tasks.append((r, (c, READINGS_SEA, out / "readings" / r / c, fmu_dir, "dtvsc", algorithm, stop_time,
+                                  pars, wave_model)))
+    res: dict[str, dict[str, dict]] = {r: {} for r in readings}
+    t0 = time.perf_counter()
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as pool:
+        futs = {pool.submit(_one, *t): r for r, t in tasks}
+        for f in as_completed(futs):
+            c, _, s = f.result()
+            res[futs[f]][c] = s
+            if not quiet:
+                print(f"  done reading {futs[f]}/{c} ({s['wall_time_s']:.0f} s wall, {time.perf_counter() - t0:.0f} s "
+                      "total)", file=sys.stderr, flush=True)
+    return res
+
+
+def readings_rows(allt: dict) -> list[dict]:
+    """The readings table's rows from table3_all.json's content: the argued reading under the Sim
+    sea and under the tank's, then one row per other reading (a case it does not change carries the
+    argued cell, marked ``same``). Each row: name, label, column (the paper column it is set beside),
+    cells {case: {"setpoint", "trajectory", "same"}}."""
+    ours = allt["ours"]
+    rows = []
+    argued = ours.get(READINGS_SEA, {})
+    for interp, col, label in ((READINGS_SEA, "sim", "argued reading, Sim sea (Table 1 unscaled)"),
+                               ("froude", "exp", "argued reading, tank sea (Table 1 Froude-scaled to 1:30)")):
+        if interp in ours:
+            rows.append({"name": interp, "label": label, "column": col,
+                         "cells": {c: {"setpoint": v["setpoint"], "trajectory": v.get("trajectory"), "same": False}
+                                   for c, v in ours[interp].items()}})
+    for name, cs in (allt.get("readings") or {}).items():
+        cells = {}
+        for c in CASES:
+            if c in cs:
+                cells[c] = {"setpoint": cs[c]["setpoint"], "trajectory": cs[c].get("trajectory"), "same": False}
+            elif c in argued and reading_parameters(name, c) is None:
+                cells[c] = {"setpoint": argued[c]["setpoint"], "trajectory": argued[c].get("trajectory"), "same": True}
+        rows.append({"name": name, "label": READINGS.get(name, (name,))[0], "column": "sim", "cells": cells})
+    return rows
+
+
+def readings_markdown(allt: dict, key: str = "setpoint") -> list[str]:
+    """The readings table (markdown): per row and case n, e, psi ISE with the ratio to the paper's
+    column it is set beside; ``key`` "setpoint" or "trajectory" (ISE against the track eta_d)."""
+    head = "| reading | beside | " + " | ".join(f"{c[-1]} {d}" for c in CASES for d in DOFS) + " | within x2 |"
+    md = [head, "|" + "---|" * (3 + len(CASES) * len(DOFS))]
+    for col in ("sim", "exp"):
+        md.append(f"| paper {col.capitalize()} | | " + " | ".join(f"{PAPER_TABLE3[c][col][d]:.3g}" for c in CASES
+                                                                  for d in DOFS) + " | |")
+    for row in readings_rows(allt):
+        cells, ok, n = [], 0, 0
+        for c in CASES:
+            v = row["cells"].get(c)
+            for d in DOFS:
+                if v is None or v.get(key) is None:
+                    cells.append("")
+                    continue
+                x, ref = v[key][d], PAPER_TABLE3[c][row["column"]][d]
+                n += 1
+                ok += 1 / FACTOR <= x / ref <= FACTOR
+                cells.append(("= " if v["same"] else "") + f"{x:.3g} ({x / ref:.2g})")
+        md.append(f"| {row['name']}: {row['label']} | {row['column'].capitalize()} | " + " | ".join(cells)
+                  + f" | {ok}/{n} |")
+    return md
+
+
+def print_readings(allt: dict, stream=None) -> None:
+    """The readings table on the terminal (ISE against the step setpoint; ratio to the column)."""
+    stream = stream or sys.stdout
+    rows = readings_rows(allt)
+    if not rows:
+        return
+    print("\nReadings: ISE against the step setpoint (n, e: m^2; psi: deg^2), (ratio to the paper's column);"
+          " one choice changed per row", file=stream)
+    print(f"{'reading':14} {'col':3} " + " ".join(f"{c[-1] + ' ' + d:>15}" for c in CASES for d in DOFS), file=stream)
+    for col in ("sim", "exp"):
+        print(f"{'paper':14} {col:3} " + " ".join(f"{PAPER_TABLE3[c][col][d]:15.3g}" for c in CASES for d in DOFS),
+              file=stream)
+    for row in rows:
+        out = []
+        for c in CASES:
+            v = row["cells"].get(c)
+            for d in DOFS:
+                if v is None:
+                    out.append(f"{'':>15}")
+                    continue
+                x = v["setpoint"][d]
+                out.append(f"{x:.3g}({x / PAPER_TABLE3[c][row['column']][d]:.2g})".rjust(15))
+        print(f"{row['name'][:14]:14} {row['column']:3} " + " ".join(out), file=stream)
+    for row in rows[2:]:
+        print(f"  {row['name']}: {row['label']}", file=stream)
+
+
 def tables(res: dict, beside: str) -> tuple[dict, dict, str]:
     """(table3.json, table3_all.json, table3.md) contents; the page is :func:`markdown` of
     table3_all.json's content, so the page and the data cannot disagree."""
@@ -151,6 +292,12 @@ def markdown(allt: dict) -> str:
             md += ["", f"## Other interpretation of Table 1: {i}", ""] + _md_table(res, i, "ise")
     for i in res:
         md += ["", f"## Against the bounded reference trajectory eta_d ({i})", ""] + _md_table(res, i, "ise_trajectory")
+    if allt.get("readings") is not None:
+        md += ["", "## Readings, one choice changed per row (ISE against the step setpoint; ratio to the column)", "",
+               "Rows after the first two are run under the Sim column's sea (Table 1 unscaled); '=' marks a case "
+               "the reading does not change (the argued cell carried).", ""] + readings_markdown(allt)
+        md += ["", "## Readings against the reference trajectory eta_d (ratio to the column)", ""] + \
+            readings_markdown(allt, "trajectory")
     for i, cs in allt.get("ours_true_peak", {}).items():
         tp = {i: {c: {"ise": v["setpoint"]} for c, v in cs.items()}}
         md += ["", f"## Filter handed the true sea peak, identification off ({i})", ""] + _md_table(tp, i, "ise")
