@@ -311,6 +311,26 @@ def test_an_edit_to_an_imported_helper_or_constant_never_meets_a_stale_entry(tmp
     assert body["value"] == body["plain"] == _expected() + 2.0 * 3
 
 
+@needs_numba
+def test_the_same_kernels_under_another_package_name_compile_for_that_package(tmp_path):
+    """An FMU rebuilt with the same kernel sources under another package name (the build names
+    the package by a hash of every file it is built from, the builder included) must not load
+    the code cached for the first name: numba's cached code imports the kernel's module by
+    name, and the first package is not importable there ("No module named 'kpkg'")."""
+    env = {"DPCOSIM_JIT": "1", "DPCOSIM_JIT_CACHE": str(tmp_path / "cache")}
+    first = _run_pkg(_package(tmp_path / "a"), env)
+    assert (first["hits"], first["misses"]) == (0, 1)
+    other = _package(tmp_path / "b")
+    (other / "kpkg").rename(other / "kother")
+    e = {**os.environ, "PYTHONPATH": "", **env}
+    r = subprocess.run([sys.executable, "-c", PKG_PROBE.replace("kpkg", "kother"), str(other)], env=e,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["value"] == out["plain"] == _expected()
+    assert (out["hits"], out["misses"]) == (0, 1)  # compiled for its own name
+
+
 def test_interpreted_kernels_and_helpers_are_plain_python(tmp_path):
     """With DPCOSIM_JIT=0 the kernel, its interpreted form and its helpers are plain functions,
     with the values the compiled kernel gives (test above)."""

@@ -295,7 +295,10 @@ def _cached_copy(f) -> str | None:
         return None
     mod = f.__module__ or Path(src).stem
     key = _module_key(mod)
-    folder = root / f"{mod.partition('.')[2] or mod}-{key[:20]}"
+    # the full module name, package included: numba's cached code refers to the kernel's module by
+    # name, so a build of the same kernels under another package name (an FMU rebuilt with another
+    # builder) must not meet it (it failed with "No module named <the other package>")
+    folder = root / f"{mod}-{key[:20]}"
     dest = folder / os.path.basename(src)
     try:
         if not dest.is_file():
