@@ -57,6 +57,8 @@ FMU_SPECS: dict[str, tuple[str, str]] = {
     "dtvsc": ("fmus.dtvsc.fmu", "DtvscFmu"),
     # conventional nonlinear PID DP controller with the dtvsc interface
     "dp_pid": ("fmus.dp_pid.fmu", "DpPidFmu"),
+    # a scenario's setpoint schedule (paper Table 2) for the controller's eta_ref inputs (the case archives)
+    "setpoint_schedule": ("fmus.setpoint_schedule.fmu", "SetpointScheduleFmu"),
 }
 
 

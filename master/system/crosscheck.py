@@ -61,8 +61,14 @@ def _controller(t: float) -> dict:
             "eta_ref.psi": math.radians(10.0) if on else 0.0}
 
 
+def _offset(t: float) -> dict:
+    # the default schedule (one point at the origin) moved by an operator: 0.5 m north at 2 s, 10 deg at 5 s
+    return {"offset.n": 0.5 if t >= 2.0 else 0.0, "offset.psi": math.radians(10.0) if t >= 5.0 else 0.0}
+
+
 PROFILES: dict[str, Callable[[float], dict]] = {
     "vessel_plant": _plant, "mr_ekf": _filter, "dtvsc": _controller, "dp_pid": _controller,
+    "setpoint_schedule": _offset,
 }
 
 
