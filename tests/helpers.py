@@ -4,7 +4,7 @@
   (:func:`inprocess_adapter`), a refused parameter set (:func:`assert_config_refused`),
   and the product's FMUs (:data:`PRODUCT_FMUS`);
 * the CLI in a subprocess (:func:`cli`), a run's CSV checked (:func:`check_csv_valid`) and
-  waited for (:func:`wait_rows`);
+  waited for (:func:`wait_rows`), named variables after each tick of the master (:class:`Recorder`);
 * the HIL bridges' stand-in of the master and loopback endpoints (:class:`StandInSim`,
   :func:`udp_pair`, :func:`settle`);
 * vessel-plant runs in-process (:data:`QUIET`, :func:`run_plant`);
@@ -29,6 +29,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 from fmus.common.geometry import thruster_matrix, wrap_angle
+from master.engine.api import Observer
 from master.hil.udp import UdpEndpoint
 from master.system import build
 
@@ -192,6 +193,19 @@ def wait_rows(path: Path, proc, min_bytes: int, timeout: float = 120.0):
         time.sleep(0.2)
     proc.kill()
     pytest.fail("the run wrote no rows in time")
+
+
+class Recorder(Observer):
+    """An observer of the master that keeps the time and the values of named (component,
+    variable) pairs after every tick but the first: ``t``, ``rows``."""
+
+    def __init__(self, names):
+        self.names, self.t, self.rows = names, [], []
+
+    def observe(self, sim, tick, t):
+        if tick > 0:
+            self.t.append(t)
+            self.rows.append([float(sim.get(c, v)) for c, v in self.names])
 
 
 # --------------------------------------------------------------------------- HIL bridges without FMUs

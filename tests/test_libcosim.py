@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from master.engine.api import Observer
 from master.engine.execution import Execution
 from master.engine.libcosim import LibcosimRun, run_scenario_libcosim
 from master.engine.observers import EventManipulator
@@ -22,24 +21,15 @@ from master.system.osp_config import write_osp_config
 from master.system.ssd import load_ssd
 from master.system.ssd_writer import write_ssd
 from tests.fmus_testing import build_probe
+from tests.helpers import Recorder
 
 DT = 0.05
-
-
-class _Rec(Observer):
-    def __init__(self, names):
-        self.names, self.t, self.rows = names, [], []
-
-    def observe(self, sim, tick, t):
-        if tick > 0:
-            self.t.append(t)
-            self.rows.append([float(sim.get(c, v)) for c, v in self.names])
 
 
 def _master(ssd, names, stop, events=(), parameters=None):
     ex = Execution(load_ssd(ssd), algorithm="jacobi", parameters=parameters)
     ex.add_manipulator(EventManipulator(list(events)))
-    rec = _Rec(names)
+    rec = Recorder(names)
     ex.add_observer(rec)
     ex.run(stop)
     return np.array(rec.t), np.array(rec.rows)

@@ -460,7 +460,7 @@ def build_all(out_dir: Path | str = DEFAULT_OUT, names: list[str] | None = None)
     out_dir = Path(out_dir)
     paths = [build_fmu(n, out_dir) for n in (names or list(FMU_SPECS))]
     try:
-        from master.system import ssd as system
+        from master.system import system_files as system
     except ImportError:
         system = None
     if system is not None and hasattr(system, "write_system_files"):

@@ -10,6 +10,10 @@ PLANT, FILTER, CONTROLLER = "plant", "ekf", "ctrl"
 PAPER_COMPONENTS = {PLANT: "vessel_plant.fmu", FILTER: "mr_ekf.fmu", CONTROLLER: "dtvsc.fmu"}
 # Default communication steps: plant 0.05 s, filter 0.1 s, controller 0.1 s.
 PAPER_STEP_SIZES = {PLANT: 0.05, FILTER: 0.1, CONTROLLER: 0.1}
+# The setpoint schedule of a case archive (Table 2): its component and FMU; it feeds ctrl.eta_ref.*.
+SCHEDULE, SCHEDULE_FMU = "setpoints", "setpoint_schedule.fmu"
+# The paper's cases, each written as a self-contained SSP archive (case_ssp_name).
+PAPER_CASES = ("case1", "case2", "case3")
 # Alternative controllers with the dtvsc interface: ssd variant name -> FMU file.
 CONTROLLER_FMUS = {"dtvsc": "dtvsc.fmu", "pid": "dp_pid.fmu"}
 # s, DefaultExperiment stopTime of the written systems: paper Case 1 (Table 2, 2000 s),
@@ -30,6 +34,16 @@ def paper_connections(n_thrusters: int = MAX_THRUSTERS) -> list[tuple[str, str, 
     for v in ("eta_hat.n", "eta_hat.e", "eta_hat.psi", "nu_hat.u", "nu_hat.v", "nu_hat.r"):
         c.append((FILTER, v, CONTROLLER, v))
     return c
+
+
+def schedule_connections() -> list[tuple[str, str, str, str]]:
+    """The setpoint schedule's outputs to the controller's setpoint inputs eta_ref.*."""
+    return [(SCHEDULE, f"eta_ref.{d}", CONTROLLER, f"eta_ref.{d}") for d in ("n", "e", "psi")]
+
+
+def case_ssp_name(case: str, controller: str) -> str:
+    """File name of the SSP archive of paper case ``case`` with ``controller``."""
+    return f"{case}.ssp" if controller == "dtvsc" else f"{case}_{controller}.ssp"
 
 
 def ssp_name(controller: str) -> str:

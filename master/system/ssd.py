@@ -21,7 +21,6 @@ from typing import Any
 
 from master.system.spec import SpecError
 from master.system.ssp_names import NS, OSP_ANNOTATION_TYPE, TYPES
-from master.system.system_files import write_system_files  # noqa: F401  (importable from here, as it was)
 
 
 class SsdError(SpecError):

@@ -12,6 +12,12 @@
 Every ``.ssd`` has a ``DefaultExperiment`` with ``startTime`` and
 ``stopTime`` (some SSP readers need the stop time). Unless told otherwise a
 system is wired as the paper's (:mod:`master.system.paper_system`).
+
+SSP 1.0 has no standard step size; each tool reads its own annotation. Besides the OSP
+ones (libcosim), the ``ssd:System`` carries OMSimulator's (``org.openmodelica``:
+``oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster`` with ``stepSize``, the form
+OMSimulator's own SSP 1.0 exports have) whenever one step suits every component
+(:func:`single_step`): OMSimulator steps all FMUs with one step, 0.001 s unless told.
 """
 from __future__ import annotations
 
@@ -22,8 +28,8 @@ from typing import Any
 from xml.dom import minidom
 
 from master.system.paper_system import DEFAULT_STOP_TIME, PAPER_STEP_SIZES, paper_connections
-from master.system.ssp_names import NS, OSP_ANNOTATION_TYPE
-from master.system.ticks import base_step_of
+from master.system.ssp_names import NS, OMS_ANNOTATION_TYPE, OSP_ANNOTATION_TYPE
+from master.system.ticks import base_step_of, ticks_of
 
 
 def _fmt(v: Any) -> str:
@@ -34,13 +40,26 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def _md_vars(fmu: Path) -> dict[str, Any] | None:
+def _md(fmu: Path):
+    """The FMU's modelDescription, or None where there is no file (yet)."""
     if not fmu.is_file():
         return None
     from fmpy import read_model_description
 
-    md = read_model_description(str(fmu), validate=False)
-    return {v.name: v for v in md.modelVariables}
+    return read_model_description(str(fmu), validate=False)
+
+
+def _vars_of(md) -> dict[str, Any] | None:
+    return None if md is None else {v.name: v for v in md.modelVariables}
+
+
+def _md_vars(fmu: Path) -> dict[str, Any] | None:
+    return _vars_of(_md(fmu))
+
+
+def _variable_step(md) -> bool | None:
+    """canHandleVariableCommunicationStepSize of a modelDescription, None where unknown."""
+    return None if md is None or md.coSimulation is None else bool(md.coSimulation.canHandleVariableCommunicationStepSize)
 
 
 _KIND = {"input": "input", "output": "output", "parameter": "parameter", "calculatedParameter": "calculatedParameter"}
@@ -72,6 +91,26 @@ def _system_defaults(components, connections, step_sizes, parameters, base_step)
     return connections, step_sizes, parameters, base_step
 
 
+def single_step(step_sizes: dict[str, float], variable_step: dict[str, bool | None] | None = None) -> float | None:
+    """The one communication step (s) a single-step master (OMSimulator's fixed-step
+    master) can run a system with, or None: the largest of the components' steps, when
+    every step divides it and every component with a smaller step declares
+    ``canHandleVariableCommunicationStepSize="true"`` (``variable_step``: component ->
+    that flag, None where unknown). The paper system: 0.1 s (the plant, 0.05 s in
+    dpcosim's master, takes any step; its trajectory at 0.1 s is the same, docs/TOOLS.md)."""
+    if not step_sizes:
+        return None
+    h = max(step_sizes.values())
+    for c, hc in step_sizes.items():
+        try:
+            ticks_of(h, hc)
+        except ValueError:
+            return None
+        if hc < h and (variable_step or {}).get(c) is False:
+            return None
+    return float(h)
+
+
 def write_ssd(
     path: Path | str,
     components: dict[str, str],
@@ -93,13 +132,14 @@ def write_ssd(
     path = Path(path)
     connections, step_sizes, parameters, base_step = _system_defaults(
         components, connections, step_sizes, parameters, base_step)
-    for pre in ("ssd", "ssc", "ssv", "osp"):
+    for pre in ("ssd", "ssc", "ssv", "osp", "oms"):
         ET.register_namespace(pre, NS[pre])
 
     def q(pre, tag):
         return f"{{{NS[pre]}}}{tag}"
 
-    mds = {c: _md_vars(Path(src) if Path(src).is_absolute() else path.parent / src) for c, src in components.items()}
+    models = {c: _md(Path(src) if Path(src).is_absolute() else path.parent / src) for c, src in components.items()}
+    mds = {c: _vars_of(md) for c, md in models.items()}
     used: dict[str, dict[str, tuple[str, str]]] = {c: {} for c in components}
     for a, av, b, bv in connections:
         for comp, var, kind in ((a, av, "output"), (b, bv, "input")):
@@ -147,6 +187,14 @@ def write_ssd(
     for a, av, b, bv in connections:
         ET.SubElement(conns, q("ssd", "Connection"),
                       {"startElement": a, "startConnector": av, "endElement": b, "endConnector": bv})
+    h_one = single_step({c: float(step_sizes[c]) for c in components},
+                        {c: _variable_step(md) for c, md in models.items()})
+    if h_one is not None:
+        # OMSimulator reads the first ssc:Annotation of ssd:System's Annotations only: it is the one
+        an = ET.SubElement(system, q("ssd", "Annotations"))
+        a = ET.SubElement(an, q("ssc", "Annotation"), {"type": OMS_ANNOTATION_TYPE})
+        si = ET.SubElement(ET.SubElement(a, q("oms", "Annotations")), q("oms", "SimulationInformation"))
+        ET.SubElement(si, q("oms", "FixedStepMaster"), {"description": "oms-ma", "stepSize": _fmt(h_one)})
     if not (math.isfinite(stop_time) and stop_time > 0.0):
         raise ValueError(f"stop_time = {stop_time!r} s must be finite and > 0 (the start time is 0 s)")
     de = ET.SubElement(root, q("ssd", "DefaultExperiment"), {"startTime": "0.0", "stopTime": _fmt(float(stop_time))})

@@ -6,7 +6,10 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    # OMSimulator's vendor annotations (org.openmodelica), the namespace its own exports declare
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
 OSP_CONFIG_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+OMS_ANNOTATION_TYPE = "org.openmodelica"
 TYPES = ("Real", "Integer", "Boolean")

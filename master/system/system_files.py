@@ -3,21 +3,34 @@
 ``OspSystemStructure.xml`` and, for every alternative controller FMU found beside it (e.g.
 ``dp_pid.fmu``), a variant ``SystemStructure_<controller>.ssd``: swapping the controller is
 another file, not a code change. Each also as an archive: ``dpcosim.ssp``,
-``dpcosim_<controller>.ssp``."""
+``dpcosim_<controller>.ssp``.
+
+And the paper's cases as self-contained archives, ``case1.ssp`` .. ``case3.ssp`` (and
+``case<N>_<controller>.ssp``, :func:`write_case_ssp`): a tool that loads one with its
+defaults runs that case, as ``dpcosim run caseN --algorithm jacobi`` does."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from master.system.osp_config import write_osp_config
 from master.system.paper_system import (
     CONTROLLER,
     CONTROLLER_FMUS,
+    PAPER_CASES,
     PAPER_COMPONENTS,
+    PAPER_STEP_SIZES,
+    SCHEDULE,
+    SCHEDULE_FMU,
     STANDARD_MASTER_PARAMETERS,
+    case_ssp_name,
     controller_ssd_name,
+    paper_connections,
+    schedule_connections,
     ssp_name,
 )
-from master.system.ssd_writer import write_ssd, write_ssp
+from master.system.scenario import Scenario, load_scenario
+from master.system.ssd_writer import _md_vars, write_ssd, write_ssp
 
 
 def write_system_files(out_dir: Path | str, step_sizes: dict[str, float] | None = None) -> list[Path]:
@@ -25,7 +38,9 @@ def write_system_files(out_dir: Path | str, step_sizes: dict[str, float] | None 
     ``SystemStructure.ssd``, ``OspSystemStructure.xml`` and one
     ``SystemStructure_<controller>.ssd`` per alternative controller FMU
     present in ``out_dir``; and each system as an SSP archive
-    (:func:`ssp_name`) when all its FMUs are there."""
+    (:func:`ssp_name`) when all its FMUs are there, and per paper case and
+    controller a case archive (:func:`write_case_ssp`) when the setpoint
+    schedule's FMU is there too."""
     out_dir = Path(out_dir)
     pars = STANDARD_MASTER_PARAMETERS
     written = [write_osp_config(out_dir / "OspSystemStructure.xml", PAPER_COMPONENTS, step_sizes=step_sizes,
@@ -41,4 +56,64 @@ def write_system_files(out_dir: Path | str, step_sizes: dict[str, float] | None 
         if all((out_dir / f).is_file() for f in comps.values()):
             written.append(write_ssp(out_dir / ssp_name(ctrl), {c: out_dir / f for c, f in comps.items()},
                                      step_sizes=step_sizes, parameters=pars, **desc))
+            if (out_dir / SCHEDULE_FMU).is_file():
+                for case in PAPER_CASES:
+                    written.append(write_case_ssp(out_dir / case_ssp_name(case, ctrl), load_scenario(case), out_dir,
+                                                  ctrl))
     return written
+
+
+def schedule_parameters(scenario: Scenario) -> dict[str, Any]:
+    """The setpoint schedule FMU's parameters for the scenario's setpoints (Table 2)."""
+    p: dict[str, Any] = {"n_points": len(scenario.setpoints)}
+    for k, (t, n, e, psi) in enumerate(scenario.setpoints, 1):
+        p.update({f"point[{k}].t": t, f"point[{k}].n": n, f"point[{k}].e": e, f"point[{k}].psi": psi})
+    return p
+
+
+def case_parameters(scenario: Scenario, fmus: dict[str, Path]) -> dict[str, dict[str, Any]]:
+    """What ``dpcosim run`` sets in the FMUs for ``scenario`` under the Jacobi algorithm, the
+    one that libcosim and OMSimulator couple the FMUs by: the scenario's own mapping
+    (:meth:`Scenario.fmu_parameters`), then the master's two rules, each unless the scenario
+    sets the value: a sampled-data FMU's ``Ts`` is its communication step (``rates``;
+    master/studies/runner.py), and a controller's ``delay.predict`` is 1, one sample of the
+    Jacobi loop delay (:data:`STANDARD_MASTER_PARAMETERS`, as master/engine/execution.py sets
+    it for ``--algorithm jacobi``). ``fmus``: component -> FMU file (their variables decide
+    where the rules apply). tests/test_case_archives.py checks the result against what
+    ``dpcosim run`` hands its engine."""
+    pars = scenario.fmu_parameters()
+    for c, fmu in fmus.items():
+        variables = _md_vars(Path(fmu)) or {}
+        own = pars.setdefault(c, {})
+        if c in scenario.rates and "Ts" in variables and "Ts" not in scenario.parameters.get(c, {}):
+            own["Ts"] = scenario.rates[c]
+        for var, val in STANDARD_MASTER_PARAMETERS.get(c, {}).items():
+            if var in variables and var not in own:
+                own[var] = val
+    return {c: p for c, p in pars.items() if c in fmus and p}
+
+
+def write_case_ssp(path: Path | str, scenario: Scenario, fmu_dir: Path | str, controller: str = "dtvsc") -> Path:
+    """Write ``scenario`` (a paper case) as a self-contained SSP archive: the paper system
+    with ``controller`` plus the setpoint schedule FMU wired to ``ctrl.eta_ref.*``; every
+    value ``dpcosim run`` sets (:func:`case_parameters`) and the schedule's points as SSV
+    parameter sets in the .ssd; the scenario's rates as ``osp:StepSizeHint`` (the schedule at
+    the controller's), OMSimulator's one step, and the duration as stopTime.
+
+    A scenario with faults is refused (ValueError): they are timed events, which an SSP
+    1.0 system cannot carry."""
+    if scenario.faults:
+        raise ValueError(f"scenario '{scenario.name}': {len(scenario.faults)} fault event(s); an SSP archive "
+                         "carries parameters and connections, not timed events")
+    fmu_dir = Path(fmu_dir)
+    comps = dict(PAPER_COMPONENTS)
+    comps[CONTROLLER] = CONTROLLER_FMUS[controller]
+    comps[SCHEDULE] = SCHEDULE_FMU  # last: a Gauss-Seidel master steps it after the controller read it
+    fmus = {c: fmu_dir / f for c, f in comps.items()}
+    steps = {c: float(scenario.rates.get(c, PAPER_STEP_SIZES[c])) for c in PAPER_COMPONENTS}
+    steps[SCHEDULE] = steps[CONTROLLER]
+    pars = case_parameters(scenario, fmus)
+    pars[SCHEDULE] = schedule_parameters(scenario)
+    desc = f"{scenario.description} (controller {comps[CONTROLLER]}; paper system, Raspa et al. 2013)"
+    return write_ssp(path, fmus, connections=paper_connections() + schedule_connections(), step_sizes=steps,
+                     parameters=pars, name=scenario.name, description=desc, stop_time=scenario.duration)
