@@ -6,12 +6,18 @@ case, the ISE against the step setpoint (Table 3's) of
 * our master running the unpacked archive with every FMU at the archive's one step
   (0.1 s: what OMSimulator does with it),
 
-each from its own samples of the plant's true position and the schedule's setpoint, by the
-same trapezoid (master.engine.observers.IseObserver), and the largest difference of the
-position from the first run's. Beside them, the ISE that ``dpcosim run`` writes in
-summary.json: its first sample (t = 0) takes the controller's setpoint inputs at their start
-values (0, 0, 0), before the scenario's setpoints are written at the first step; for Case 3
-(first setpoint 2.5 m, 1.5 m, 59 deg) that sample adds about 0.044 deg2 to psi over 2000 s.
+each from its own samples of the plant's true position and of the schedule's setpoint, by
+the same trapezoid (master.engine.observers.IseObserver), and the largest difference of the
+position from the first run's. Two readings of the setpoint at a sample time t:
+
+* "as dpcosim run samples it" (what its summary.json holds): the controller's setpoint input
+  as the master's observer reads it at t, before the events of t are written: the last
+  setpoint before t, and at t = 0 the input's start value (0, 0, 0);
+* "at its own time": the setpoint in force at t (Table 2: from its time on), the first one
+  at t = 0.
+
+They differ by one sample at t = 0 (Case 3's first setpoint is 2.5 m, 1.5 m, 59 deg away
+from the start values) and at each switch.
 Prints; asserts nothing (tests/test_case_archives.py asserts on short runs).
 
     python3 -m tests.case_archive_report [--fmus build/fmus] [--cases case1 case2 case3] [--controller dtvsc]
@@ -51,11 +57,12 @@ class _Eta(Observer):
 
 class _Series:
     """What IseObserver reads, served from recorded series: the plant's eta at its samples,
-    the controller's setpoint input as the schedule's last output (a Jacobi step reads it at
-    its start)."""
+    the controller's setpoint input from the schedule's samples (``before``: the last one
+    before t and ``start`` at the first time; else the one in force at t)."""
 
-    def __init__(self, eta_t, eta, ref_t, ref):
+    def __init__(self, eta_t, eta, ref_t, ref, before: bool, start=(0.0, 0.0, 0.0)):
         self.eta_t, self.eta, self.ref_t, self.ref = eta_t, eta, ref_t, ref
+        self.before, self.start = before, start
         self.k = 0
 
     def variable(self, comp, var):
@@ -66,12 +73,18 @@ class _Series:
     def get(self, comp, var):
         if (comp, var) in ETA:
             return self.eta[self.k, ETA.index((comp, var))]
-        j = int(np.searchsorted(self.ref_t, self.eta_t[self.k] + 1e-9, side="right")) - 1
+        t = self.eta_t[self.k]
+        if self.before:
+            if self.k == 0:
+                return self.start[REF.index((comp, var))]
+            j = int(np.searchsorted(self.ref_t, t - 1e-9, side="left")) - 1
+        else:
+            j = int(np.searchsorted(self.ref_t, t + 1e-9, side="right")) - 1
         return self.ref[j, REF.index((comp, var))]
 
 
-def _ise_of_series(eta_t, eta, ref_t, ref) -> dict:
-    sim = _Series(eta_t, eta, ref_t, ref)
+def _ise_of_series(eta_t, eta, ref_t, ref, before: bool) -> dict:
+    sim = _Series(eta_t, eta, ref_t, ref, before)
     ise = IseObserver()
     ise.start(sim, eta_t[0])
     for k in range(len(eta_t)):
@@ -131,11 +144,15 @@ def main(argv=None) -> int:
             w = time.perf_counter()
             (t_l, x_l), (r_t, r_x) = _libcosim(ssp, stop)
             wall_l = time.perf_counter() - w
-            print(f"{case}: dpcosim run --algorithm jacobi: ISE {_fmt(_ise_of_series(t_m, x_m, r_t, r_x))} "
-                  f"(summary.json: {_fmt(s['ise'])}; {wall:.0f} s wall)")
+            def both(t, x):
+                return (f"as dpcosim run samples it: {_fmt(_ise_of_series(t, x, r_t, r_x, True))}; "
+                        f"at its own time: {_fmt(_ise_of_series(t, x, r_t, r_x, False))}")
+
+            print(f"{case}: dpcosim run --algorithm jacobi: summary.json ISE {_fmt(s['ise'])} ({wall:.0f} s wall)")
+            print(f"{case}:   ISE of its samples {both(t_m, x_m)}")
             idx = np.searchsorted(t_m, t_l - 1e-9)
-            print(f"{case}: libcosim, {ssp.name} with its defaults: ISE {_fmt(_ise_of_series(t_l, x_l, r_t, r_x))}; "
-                  f"max |eta - run| {np.max(np.abs(x_l - x_m[idx])):.3g} ({wall_l:.0f} s wall)")
+            print(f"{case}: libcosim, {ssp.name} with its defaults ({wall_l:.0f} s wall): max |eta - run| "
+                  f"{np.max(np.abs(x_l - x_m[idx])):.3g}; ISE {both(t_l, x_l)}")
 
             w = time.perf_counter()
             folder = Path(tmp) / f"{case}_archive"
@@ -148,9 +165,8 @@ def main(argv=None) -> int:
             ex.run(stop)
             t_o, x_o = np.array(one.t), np.array(one.x)
             idx = np.searchsorted(t_m, t_o - 1e-9)
-            print(f"{case}: our master on the archive, every FMU at 0.1 s: ISE "
-                  f"{_fmt(_ise_of_series(t_o, x_o, r_t, r_x))}; max |eta - run| {np.max(np.abs(x_o - x_m[idx])):.3g} "
-                  f"({time.perf_counter() - w:.0f} s wall)", flush=True)
+            print(f"{case}: our master on the archive, every FMU at 0.1 s ({time.perf_counter() - w:.0f} s wall): "
+                  f"max |eta - run| {np.max(np.abs(x_o - x_m[idx])):.3g}; ISE {both(t_o, x_o)}", flush=True)
     return 0
 
 
