@@ -199,3 +199,53 @@ def test_slew_limited_angles_and_honest_report(seed, rev):
         np.testing.assert_allclose(res.tau_unmet, tau - achieved(res, VP.x, VP.y), atol=1e-9)
         alpha = res.alpha
     assert res.feasible
+
+
+def _turning_demand(n_turns: float, step_deg: float = 2.0, F: float = 12.0, hold: int = 100):
+    """A force of F N turning in {b} by step_deg per sample (a vessel turning slowly under a steady
+    environment), n_turns times round, then held for ``hold`` samples."""
+    k_turn = int(round(360.0 * n_turns / step_deg))
+    for k in range(k_turn + hold):
+        th = math.radians(step_deg * min(k, k_turn))
+        yield np.array([F * math.cos(th), F * math.sin(th), 0.0])
+
+
+@settings(max_examples=25, deadline=None)
+@given(rev=st.booleans(), rot_deg=st.floats(200.0, 700.0))
+def test_total_rotation_stays_within_its_limit_and_unwinds_through_the_range(rev, rot_deg):
+    """A demand turning four times round: with rotation_max every azimuth's continuous command
+    stays within alpha0 +- rotation_max and moves at most one slew step a sample (an unwinding
+    goes round through the allowed range, it never jumps); tau_ach is T(alpha) u of the commands
+    given and the shortfall is in tau_unmet; held still at the end, the demand is met. Without the
+    limit the same demand winds the commands beyond the range."""
+    step, rot = math.radians(6.0), math.radians(rot_deg)
+    wound = []
+    for limit in (rot, 0.0):
+        A = ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, reversible=rev,
+                                            slew_step=step, rotation_max=limit))
+        alpha = VP.alpha0.copy()
+        far = 0.0
+        for tau in _turning_demand(4.0):
+            res = A.allocate(tau, None, alpha)
+            if limit:
+                assert np.all(np.abs(res.alpha - VP.alpha0) <= rot + 1e-9)
+                assert np.all(np.abs(res.alpha - alpha) <= step + 1e-12)  # continuous, no wrap, no jump
+                np.testing.assert_allclose(res.tau_unmet, tau - achieved(res, VP.x, VP.y), atol=1e-9)
+                assert np.all(np.abs(res.thrust) <= VP.f_max * (1 + 1e-12)) and (rev or np.all(res.thrust >= 0))
+            # the continuous command: as given with the limit, else unwrapped as alloc.unwrap does
+            alpha = res.alpha if limit else np.array([a + wrap_angle(b - a) for a, b in zip(alpha, res.alpha)])
+            far = max(far, float(np.max(np.abs(alpha - VP.alpha0))))
+        wound.append(far)
+        if limit:
+            assert res.feasible
+    assert wound[1] > rot  # unlimited: past the range
+    assert wound[0] <= rot + 1e-9
+
+
+def test_rotation_limit_is_refused_when_out_of_range_and_off_by_default():
+    with pytest.raises(ValueError, match="alloc.rotation_max"):
+        ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, rotation_max=-1.0))
+    a, b = cs3(), ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, rotation_max=0.0))
+    tau = np.array([5.0, -3.0, 1.0])
+    ra, rb = a.allocate(tau), b.allocate(tau)
+    assert np.array_equal(ra.alpha, rb.alpha) and np.array_equal(ra.thrust, rb.thrust)

@@ -162,6 +162,31 @@ def test_unwrapped_azimuth_command_is_continuous_across_pi():
     assert io2.pack([1.0], [math.radians(-179)], *([np.zeros(3)] * 10), True)[6] == pytest.approx(math.radians(-179))
 
 
+@pytest.mark.parametrize("cls", [DtvscFmu, DpPidFmu])
+def test_rotation_limit_is_a_parameter_of_both_controllers_and_needs_unwrapped_commands(cls):
+    """alloc.rotation_max reaches the allocation of dtvsc and dp_pid; without alloc.unwrap (a
+    wrapped angle has no total rotation) the FMU refuses its configuration, naming both."""
+    f = cls(instance_name="ctrl", resources=None, visible=False)
+    f.setup_experiment(0.0)
+    f.enter_initialization_mode()
+    f.set_real([f._index["alloc.rotation_max"]], [3.0])
+    f.exit_initialization_mode()
+    assert "alloc.rotation_max" in f._failed_reason and "alloc.unwrap" in f._failed_reason
+    f, _ = inprocess_adapter(cls, "ctrl", **{"alloc.unwrap": True, "alloc.rotation_max": 3.0})
+    assert f.model.alloc.cfg.rotation_max == 3.0
+    f, _ = inprocess_adapter(cls, "ctrl", **{"alloc.unwrap": True})
+    assert f.model.alloc.cfg.rotation_max == 0.0  # unlimited by default
+
+
+def test_limited_commands_are_output_as_the_allocation_gives_them():
+    """With a rotation limit the allocation's angles are continuous already: an unwinding turn
+    (here 4 rad from the last command) is output as it is, not moved to within pi."""
+    io = ControllerIo(1, [0.0], unwrap=True, limited=True)
+    assert io.pack([1.0], [4.0], *([np.zeros(3)] * 10), True)[6] == 4.0
+    with pytest.raises(ValueError, match="alloc.unwrap"):
+        ControllerIo(1, [0.0], unwrap=False, limited=True)
+
+
 def _ekf(**params):
     return inprocess_adapter(MrEkfFmu, "ekf", **params)
 

@@ -53,6 +53,19 @@ component of the allocated force along the reachable direction: the commands
 are then what the thrusters can realise within one sample (so a filter fed
 with the commands, the plant and the report of tau_ach/unmet agree), and
 the shortfall is reported as unmet.
+
+Total rotation (``rotation_max`` > 0 rad; 0: unlimited, the default): for azimuths
+whose rotation is limited (cables, slip rings), the angle commands are continuous
+angles kept within alpha0 +- rotation_max. Where the turn to the allocated direction
+(the short way, as above) would leave that range, the command goes the other way
+round, through the allowed range (the same direction 2 pi away, or, reversible, the
+opposite direction with the thrust reversed, whichever stays in range and is the
+nearer), at the slew rate, with the thrust the force's component along the angle
+reached: an unwinding costs thrust for as long as it takes, and that is reported as
+unmet. Where no such angle exists (a range below pi that does not contain the
+direction), the command stops at the range's end. Without the limit the angles of a
+demanded force that keeps turning (a slow heading change with a steady environment)
+wind without bound (alloc.unwrap: no limit of its own).
 """
 from __future__ import annotations
 
@@ -77,6 +90,7 @@ ALLOCATOR = np.dtype([
     ("n", "i8"),  # thrusters in use
     ("reversible", "?"),  # signed thrust, angle within 90 deg of the last
     ("slew", "f8"),  # rad: largest azimuth change per call (slew rate x sample time)
+    ("rot_max", "f8"),  # rad: largest |alpha - alpha0| of an azimuth's continuous angle; 0: unlimited
     ("lim_sq", "f8"),  # 1: stage 1's bound (1 + 1e-12)^2 on |F_i / f_max|^2
     ("scale", "f8", (3,)),  # N, N, N.m: residual scale (total capacity in force and moment)
     ("feas", "f8", (3,)),  # N, N, N.m: |tau_unmet_i| up to this counts as met
@@ -165,6 +179,7 @@ def commands(a, pat, alpha_prev, w):
     one: the variable clipped to its range, at alpha0."""
     rev = a.reversible
     slew = a.slew
+    rot = a.rot_max
     z = w.z
     for i in range(a.n):
         j = pat.first[i]
@@ -189,6 +204,17 @@ def commands(a, pat, alpha_prev, w):
                     al = wrap_angle(al + math.pi)
                     mag = -mag
                     d = wrap_angle(al - ap)
+                if rot > 0.0:
+                    # continuous angles within alpha0 +- rot: the turn d, or the other way round
+                    d = rotation_limited(ap, d, a.alpha0[i], rot, rev)
+                    if d > slew or d < -slew:
+                        d = math.copysign(slew, d)
+                    al = ap + d
+                    ca, sa = math.cos(al), math.sin(al)
+                    w.thrust[i] = clip(fx * ca + fy * sa, -fm if rev else 0.0, fm)
+                    w.alpha[i] = al
+                    w.co[i], w.si[i] = ca, sa
+                    continue
                 if d > slew or d < -slew:
                     # slew-limited: turn as far as the thruster can in one sample and
                     # give the force component along that direction
@@ -202,6 +228,36 @@ def commands(a, pat, alpha_prev, w):
                 w.co[i], w.si[i] = ca, sa
                 continue
         w.co[i], w.si[i] = math.cos(ap), math.sin(ap)
+
+
+@helper
+def rotation_limited(ap, d, a0, rot, rev):
+    """The turn (rad) from the continuous angle ap towards a direction d away (the short way,
+    |d| <= pi) that keeps ap + turn within a0 +- rot: d itself if it does; else the nearest
+    of d -+ 2 pi (the same direction the other way round) and, reversible, d -+ pi (the
+    opposite direction, thrust reversed) that does; else the turn to the range's nearer end."""
+    lo, hi = a0 - rot, a0 + rot
+    if lo <= ap + d <= hi:
+        return d
+    best = 0.0
+    found = False
+    two_pi = 2.0 * math.pi
+    for k in range(4):
+        if k == 0:
+            c = d - two_pi
+        elif k == 1:
+            c = d + two_pi
+        elif k == 2:
+            c = d - math.pi
+        else:
+            c = d + math.pi
+        if k >= 2 and not rev:
+            continue
+        if lo <= ap + c <= hi and (not found or abs(c) < abs(best)):
+            best, found = c, True
+    if found:
+        return best
+    return (hi if ap + d > hi else lo) - ap
 
 
 @helper
@@ -239,7 +295,7 @@ def allocate(a, pat, t0, t1, t2, alpha_prev, w, use_z):
 @dataclass
 class AllocationResult:
     thrust: np.ndarray  # N, per thruster (signed if reversible)
-    alpha: np.ndarray  # rad, per thruster, wrapped to (-pi, pi]
+    alpha: np.ndarray  # rad, per thruster, wrapped to (-pi, pi]; continuous with rotation_max > 0
     tau_ach: np.ndarray  # [N, N, N.m], T(alpha) thrust
     tau_unmet: np.ndarray  # [N, N, N.m], tau_c - tau_ach
     feasible: bool  # True when tau_c was met (|unmet| <= tolerance)
@@ -257,10 +313,14 @@ class AllocatorConfig:
     q_N: float = 10.0  # 1/m^2, weight of the yaw-moment residual against force residuals
     feas_tol: float = 1e-6  # relative tolerance to call tau_c met
     slew_step: float = math.inf  # rad, largest azimuth change per call (slew rate x sample time)
+    rotation_max: float = 0.0  # rad, largest |alpha - alpha0| of an azimuth (continuous angles); 0: unlimited
 
     def validate(self) -> "AllocatorConfig":
         if not (self.slew_step > 0):
             raise ParameterError(f"'alloc.slew_max' gives {self.slew_step!r} rad per sample: must be > 0")
+        if not (math.isfinite(self.rotation_max) and self.rotation_max >= 0):
+            raise ParameterError(f"'alloc.rotation_max' = {self.rotation_max!r} rad: must be finite and >= 0 "
+                                 "(0: unlimited)")
         if not (math.isfinite(self.q_N) and self.q_N > 0):
             raise ParameterError(f"'alloc.q_N' = {self.q_N!r} 1/m2: must be finite and > 0")
         if np.any(~(np.asarray(self.f_max) > 0)):
@@ -301,7 +361,8 @@ class ThrustAllocator:
     def record_values(self) -> dict:
         """The fields of the :data:`ALLOCATOR` record (the thrusters beyond n stay 0)."""
         n, pad = self.n, [0.0] * (MAX_THRUSTERS - self.n)
-        return {"n": n, "reversible": self.cfg.reversible, "slew": self.cfg.slew_step, "lim_sq": self._lim_sq,
+        return {"n": n, "reversible": self.cfg.reversible, "slew": self.cfg.slew_step,
+                "rot_max": float(self.cfg.rotation_max), "lim_sq": self._lim_sq,
                 "scale": self._scale_l, "feas": self._feas_l, "x": self._x_l + pad, "y": self._y_l + pad,
                 "f_max": self._fmax_l + pad, "tiny": self._tiny_l + pad, "azimuth": self._az_l + [False] * len(pad),
                 "alpha0": self._a0_l + pad, "cos_a0": self._cos_a0_l + pad, "sin_a0": self._sin_a0_l + pad}

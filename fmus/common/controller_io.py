@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .delay import MAX_PREDICT_SAMPLES
+from .errors import ParameterError
 from .geometry import wrap_angle
 from .variables import Var, indexed
 from .vessel import MAX_THRUSTERS
@@ -106,6 +107,10 @@ def allocation_params(reversible: bool, slew_max: float, q_N: float) -> list[Var
         par("alloc.unwrap", False, None,
             "azimuth commands as a continuous angle (each command within pi of the last, no jump at +-180 deg), "
             "for thruster models that filter their angle command; false: wrapped to (-pi, pi]", typ="Boolean"),
+        par("alloc.rotation_max", 0.0, "rad",
+            "azimuths' largest total rotation from alpha0 (cables, slip rings), with alloc.unwrap: the continuous "
+            "command stays within alpha0 +- this, unwinding through the allowed range (fmus/common/allocation.py); "
+            "0: unlimited (continuous commands then wind without bound)", min=0.0, max=1.0e4),
         par("delay.predict", 0, None,
             "samples of feedback delay the controller predicts over with its control model and its own past "
             "commands (fmus/common/delay.py): 0 under a Gauss-Seidel master (plant -> filter -> controller), "
@@ -125,11 +130,16 @@ class ControllerIo:
     """Maps a controller step's result onto the outputs, in declaration order.
 
     State (with ``unwrap``): the last azimuth commands output, so each new one is
-    the wrapped command moved to within pi of it. Plain floats: deep-copyable."""
+    the wrapped command moved to within pi of it. ``limited`` (a total rotation limit,
+    alloc.rotation_max > 0): the allocation's angles are continuous already and are output as
+    they are (an unwinding turn may exceed pi); it needs ``unwrap``. Plain floats: deep-copyable."""
 
-    def __init__(self, n_thrusters: int, alpha0, unwrap: bool = False):
+    def __init__(self, n_thrusters: int, alpha0, unwrap: bool = False, limited: bool = False):
+        if limited and not unwrap:
+            raise ParameterError("'alloc.rotation_max' > 0 needs 'alloc.unwrap' = true: a wrapped angle command "
+                                 "has no total rotation")
         self.n = int(n_thrusters)
-        self.unwrap = bool(unwrap)
+        self.unwrap = bool(unwrap) and not limited
         self.alpha_out = [float(a) for a in alpha0][: self.n]
         self._pad = [0.0] * (MAX_THRUSTERS - self.n)  # outputs of the thrusters not in use
 

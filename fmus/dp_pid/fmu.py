@@ -80,11 +80,11 @@ class DpPidFmu(FmuAdapter):
             vessel, ref, [p["pid.omega_n.surge"], p["pid.omega_n.sway"], p["pid.omega_n.yaw"]], float(p["pid.zeta"]),
             float(p["pid.ki_ratio"]), [p["tau_I_max.n"], p["tau_I_max.e"], p["tau_I_max.psi"]],
             reversible=bool(p["alloc.reversible"]), q_N=float(p["alloc.q_N"]), slew_max=float(p["alloc.slew_max"]),
-            delay_predict=int(p["delay.predict"]))
+            delay_predict=int(p["delay.predict"]), rotation_max=float(p["alloc.rotation_max"]))
         self._n = vessel.n_thrusters
         self._eta_d0 = np.asarray(ref.eta0, float) if ref.start == 1 else np.zeros(3)  # before the first step
         self._alpha0 = [float(a) for a in vessel.alpha0]
-        self.io = ControllerIo(self._n, self._alpha0, bool(p["alloc.unwrap"]))
+        self.io = ControllerIo(self._n, self._alpha0, bool(p["alloc.unwrap"]), limited=float(p["alloc.rotation_max"]) > 0)
 
     def _pack(self, o):
         z = _ZERO3

@@ -66,7 +66,7 @@ class PidController:
 
     def __init__(self, vessel: VesselParams, ref: ReferenceParams, omega_n, zeta: float, ki_ratio: float,
                  tau_I_max, reversible: bool = True, q_N: float = 10.0, slew_max: float = math.inf,
-                 delay_predict: int = 0):
+                 delay_predict: int = 0, rotation_max: float = 0.0):
         omega_n = np.asarray(omega_n, float)
         for k, dof in enumerate(("surge", "sway", "yaw")):
             if not (math.isfinite(omega_n[k]) and omega_n[k] > 0):
@@ -91,7 +91,8 @@ class PidController:
         self.ref = ReferenceGenerator(dataclasses.replace(ref, mode=MODE_PREFILTER))
         self.alloc = ThrustAllocator(AllocatorConfig(x=vessel.x, y=vessel.y, f_max=vessel.f_max, azimuth=vessel.azimuth,
                                                      alpha0=vessel.alpha0, reversible=bool(reversible), q_N=float(q_N),
-                                                     slew_step=float(slew_max) * self.Ts))
+                                                     slew_step=float(slew_max) * self.Ts,
+                                                     rotation_max=float(rotation_max)))
         self.predictor = FeedbackPredictor(self.M, self.D, self.Ts, delay_predict)
         self.alpha = np.asarray(vessel.alpha0, float).copy()
         self.z = np.zeros(3)

@@ -103,6 +103,7 @@ class DtvscParams:
     reversible: bool = True
     q_N: float = 10.0  # 1/m^2
     slew_max: float = math.radians(60.0)  # rad/s, azimuth slew rate assumed by the allocation
+    rotation_max: float = 0.0  # rad, azimuths' total rotation from alpha0 (allocation.py); 0: unlimited
     # loop delay: samples of feedback delay to predict over (fmus/common/delay.py); 1 under a Jacobi master
     delay_predict: int = 0
 
@@ -223,7 +224,7 @@ class DtvscController:
         check_design(p.lambda1, p.lambda2, p.theta, self.rho)
         self.alloc = ThrustAllocator(AllocatorConfig(vp.x, vp.y, vp.f_max, vp.azimuth, vp.alpha0,
                                                      reversible=p.reversible, q_N=p.q_N,
-                                                     slew_step=p.slew_max * p.Ts))
+                                                     slew_step=p.slew_max * p.Ts, rotation_max=p.rotation_max))
         self.predictor = FeedbackPredictor(vp.M, vp.D, p.Ts, p.delay_predict)
         self.K_I = np.asarray(p.K_I, float)
         self.tau_I_max = np.asarray(p.tau_I_max, float)

@@ -116,11 +116,13 @@ class DtvscFmu(FmuAdapter):
                         rho_margin=tri("rho_margin", uvr), integral_in_rho=bool(params["integral.in_rho"]),
                         K_I=tri("K_I", nep), tau_I_max=tri("tau_I_max", nep), nu_source=int(params["nu_source"]),
                         reversible=bool(params["alloc.reversible"]), q_N=float(params["alloc.q_N"]),
-                        slew_max=float(params["alloc.slew_max"]), delay_predict=int(params["delay.predict"]))
+                        slew_max=float(params["alloc.slew_max"]), rotation_max=float(params["alloc.rotation_max"]),
+                        delay_predict=int(params["delay.predict"]))
+        self.io = ControllerIo(vp.n_thrusters, [float(a) for a in vp.alpha0], bool(params["alloc.unwrap"]),
+                               limited=p.rotation_max > 0)
         self.model = DtvscController(p)
         self._n = vp.n_thrusters
         self._alpha0 = [float(a) for a in vp.alpha0]
-        self.io = ControllerIo(self._n, self._alpha0, bool(params["alloc.unwrap"]))
         self._constants()
 
     def _constants(self):
