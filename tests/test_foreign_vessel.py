@@ -5,8 +5,8 @@ with every setting an FMI start value.
 
 * The re-parametrization helper (master/studies/vessel_id.py) recovers the hull's M
   and D from simulated manoeuvres (against the hull's own constants and the closed-form
-  secant of its damping law), and from main dimensions (against rho C_B L B T and
-  Fossen's Bis values).
+  secant of its damping law); from main dimensions it takes the mass (against Fossen's
+  Bis values), rho C_B L B T only as a fallback it states.
 * mr_ekf + dtvsc and mr_ekf + dp_pid hold a stated footprint and make a 10 m / 10 deg
   move. Footprint (stated, not fitted): within FOOTPRINT_M = 1 m (1 % of the length) and
   FOOTPRINT_DEG = 1 deg of the setpoint, once the filter has settled (from T_SETTLE s)
@@ -77,12 +77,19 @@ def test_identify_recovers_the_hull_from_manoeuvres(hull_id):
     assert 0.05 < r.speed[0] < 2.0  # a DP-like speed, m/s
 
 
-def test_main_dimensions_give_the_displacement_and_the_bis_model():
+def test_main_dimensions_take_the_mass_and_fall_back_on_cb():
+    m, M, D = from_main_dimensions(100.0, mass=8.0e6)
+    assert m == 8.0e6
+    assert M[0, 0] == pytest.approx(m * BIS_M[0, 0]) and M[2, 2] == pytest.approx(m * 100.0 ** 2 * BIS_M[2, 2])
+    assert from_main_dimensions(100.0, 20.0, 6.0, 0.7, mass=8.0e6)[0] == 8.0e6  # the mass wins
     m, M, D = from_main_dimensions(100.0, 20.0, 6.0, 0.7)
     assert m == pytest.approx(1025.0 * 0.7 * 100 * 20 * 6)
-    assert M[0, 0] == pytest.approx(m * BIS_M[0, 0]) and M[2, 2] == pytest.approx(m * 100.0 ** 2 * BIS_M[2, 2])
     with pytest.raises(ValueError, match="'Cb'"):
         from_main_dimensions(100.0, 20.0, 6.0, 1.5)
+    with pytest.raises(ValueError, match="'mass'"):
+        from_main_dimensions(100.0, 20.0, 6.0)
+    with pytest.raises(ValueError, match="'mass'"):
+        from_main_dimensions(100.0, mass=-1.0)
 
 
 def test_parameters_scale_from_cs3_and_carry_the_vessel(hull_id):
@@ -224,17 +231,24 @@ def test_cli_writes_scenario_parameters_from_main_dimensions(tmp_path, capsys):
     from master.cli import main
 
     v = tmp_path / "v.toml"
-    v.write_text("length = 100.0\nmain_dimensions = {B = 20.0, T = 6.0, Cb = 0.7}\n"
-                 "[[thruster]]\nx = -45.0\ny = 6.0\nf_max = 4.0e5\n"
+    thrusters = ("[[thruster]]\nx = -45.0\ny = 6.0\nf_max = 4.0e5\n"
                  "[[thruster]]\nx = 40.0\ny = 0.0\nf_max = 2.0e5\nazimuth = false\nalpha0 = 1.5707963267948966\n")
     out = tmp_path / "p.toml"
-    assert main(["vessel-id", str(v), "--controller", "pid", "--out", str(out)]) == 0
-    p = tomllib.loads(out.read_text())["parameters"]
-    m = 1025.0 * 0.7 * 100 * 20 * 6
-    for comp in ("ekf", "ctrl"):
-        assert p[comp]["M[1,1]"] == pytest.approx(m * BIS_M[0, 0])
-        assert p[comp]["n_thrusters"] == 2 and p[comp]["thruster[2].azimuth"] is False
-    assert "pid.omega_n.surge" in p["ctrl"]  # rad/s, Froude-scaled
+    for dims, m, said in (("{mass = 2.4e6}", 2.4e6, "(given)"),
+                          ("{B = 20.0, T = 6.0, Cb = 0.7}", 1025.0 * 0.7 * 100 * 20 * 6, "FALLBACK")):
+        v.write_text(f"length = 100.0\nmain_dimensions = {dims}\n" + thrusters)
+        assert main(["vessel-id", str(v), "--controller", "pid", "--out", str(out)]) == 0
+        p = tomllib.loads(out.read_text())["parameters"]
+        assert said in out.read_text().splitlines()[0]  # how the mass was found, stated
+        for comp in ("ekf", "ctrl"):
+            assert p[comp]["M[1,1]"] == pytest.approx(m * BIS_M[0, 0])
+            assert p[comp]["n_thrusters"] == 2 and p[comp]["thruster[2].azimuth"] is False
+        assert "pid.omega_n.surge" in p["ctrl"]  # rad/s, Froude-scaled
+    assert "no 'mass'" in capsys.readouterr().err  # the fallback is said on stderr too
     v.write_text("length = 100.0\nmain_dimensions = {B = 20.0, T = 6.0, Cb = 0.7}\n")
     assert main(["vessel-id", str(v)]) == 2
     assert "no [[thruster]]" in capsys.readouterr().err
+    v.write_text("length = 100.0\nmain_dimensions = {B = 20.0, T = 6.0}\n" + thrusters)
+    assert main(["vessel-id", str(v)]) == 2
+    err = capsys.readouterr().err
+    assert "'mass'" in err and len(err.strip().splitlines()) == 1

@@ -8,7 +8,9 @@ VESSEL.toml (paths relative to the file)::
     length = 100.0                      # m, length between perpendiculars
     fmu = "hull100.fmu"                 # identify M, D from this vessel FMU ...
     position = ["true.north", "true.east", "true.heading"]   # its outputs: m, m, rad
-    # main_dimensions = {B = 20.0, T = 6.0, Cb = 0.7}        # ... or from L, B, T, C_B
+    # main_dimensions = {mass = 8.61e6}                      # ... or from L and the mass (kg,
+    #                                                        # displacement); without it, from
+    # main_dimensions = {B = 20.0, T = 6.0, Cb = 0.7}        # rho Cb L B T (a guess, stated)
     [start_values]                      # FMU parameters for the manoeuvres (optional)
     "noise.position" = 0.0
     [[thruster]]                        # one per thruster
@@ -79,11 +81,22 @@ def main(args) -> int:
                    f"{np.array2string(r.fit_rms, precision=3)}")
         elif "main_dimensions" in cfg:
             md = cfg["main_dimensions"]
-            m, M, D = V.from_main_dimensions(L, float(md["B"]), float(md["T"]), float(md["Cb"]))
-            how = f"from main dimensions (displacement {m:.4g} kg, Fossen supply vessel Bis model)"
+            unknown = set(md) - {"mass", "B", "T", "Cb"}
+            if unknown:
+                raise ValueError(f"main_dimensions: unknown keys {sorted(unknown)}; allowed mass (kg), B, T (m), Cb")
+            num = {k: float(v) for k, v in md.items()}
+            m, M, D = V.from_main_dimensions(L, num.get("B"), num.get("T"), num.get("Cb"), mass=num.get("mass"))
+            if "mass" in num:
+                how = f"from the length and the mass {m:.4g} kg (given), Fossen supply vessel Bis model"
+            else:
+                how = (f"from the length and the mass rho Cb L B T = {m:.4g} kg with Cb = {num['Cb']:g}, a FALLBACK: "
+                       "the loop is sensitive to the mass, give 'mass' (kg, the displacement) if it is known; "
+                       "Fossen supply vessel Bis model")
+                print(f"dpcosim vessel-id: note: no 'mass' in main_dimensions: {m:.4g} kg from Cb = {num['Cb']:g}",
+                      file=sys.stderr)
         else:
             raise ValueError("give either 'fmu' (with 'position') or 'main_dimensions'")
-    except (OSError, KeyError, ValueError, RuntimeError, tomllib.TOMLDecodeError) as e:
+    except (OSError, KeyError, TypeError, ValueError, RuntimeError, tomllib.TOMLDecodeError) as e:
         print(f"dpcosim vessel-id: {args.vessel}: {type(e).__name__}: {e}", file=sys.stderr)
         return 2
     from fmus.mr_ekf.fmu import MrEkfFmu

@@ -20,9 +20,13 @@ M and D, two ways:
   of an ARX-type model): the linear model (1) that best matches the vessel over
   the speeds of the manoeuvre, quadratic damping included in its secant. M and
   D come out diagonal: couplings (sway-yaw) are not identified.
-* :func:`from_main_dimensions` (L, B, T, C_B): displacement m = rho C_B L B T
-  and Fossen's supply vessel in Bis form scaled to m and L (Fossen 2011 App. D;
-  fmus.common.vessel.bis_scaled), the same stand-in as CyberShip III's.
+* :func:`from_main_dimensions` (L, and the mass, or B, T and C_B): the displacement
+  m (kg) as given, or, as a fallback only, rho C_B L B T; then Fossen's supply
+  vessel in Bis form scaled to m and L (Fossen 2011 App. D;
+  fmus.common.vessel.bis_scaled), the same stand-in as CyberShip III's. A block
+  coefficient is a guess at the mass (a light vessel's can be several times below
+  a plausible 0.7), and the loop is sensitive to the mass: too large a one can make
+  it unstable.
 
 The rest: every parameter of the FMU with a dimensional unit is its CS3 default
 Froude-scaled (Froude similarity, e.g. Fossen 2011 sec. 6.1 on model scale): with
@@ -86,14 +90,27 @@ class IdResult:
     fit_rms: np.ndarray  # (3,) rms equation error / |tau|, 1
 
 
-def from_main_dimensions(L: float, B: float, T: float, Cb: float, rho: float = RHO_SEA) -> tuple[float, np.ndarray, np.ndarray]:
-    """(m kg, M, D) from length, beam, draught (m) and block coefficient (1)."""
-    for name, v in (("L", L), ("B", B), ("T", T)):
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"'{name}' = {v!r} m: must be finite and > 0")
-    if not (0 < Cb <= 1):
-        raise ValueError(f"'Cb' = {Cb!r}: allowed range (0, 1]")
-    m = rho * Cb * L * B * T
+def from_main_dimensions(L: float, B: float | None = None, T: float | None = None, Cb: float | None = None,
+                         mass: float | None = None, rho: float = RHO_SEA) -> tuple[float, np.ndarray, np.ndarray]:
+    """(m kg, M, D) from the length L (m) and the mass (displacement, kg), or, without the
+    mass, from beam B, draught T (m) and block coefficient Cb (1): m = rho Cb L B T (a
+    fallback: a guess at the mass). Given both, the mass is used."""
+    if not (L is not None and math.isfinite(L) and L > 0):
+        raise ValueError(f"'length' = {L!r} m: must be finite and > 0")
+    if mass is not None:
+        if not (math.isfinite(mass) and mass > 0):
+            raise ValueError(f"'mass' = {mass!r} kg: must be finite and > 0")
+        m = float(mass)
+    else:
+        for name, v in (("B", B), ("T", T), ("Cb", Cb)):
+            if v is None:
+                raise ValueError(f"no 'mass' (kg, the displacement) and no '{name}' for the fallback rho Cb L B T")
+        for name, v in (("B", B), ("T", T)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"'{name}' = {v!r} m: must be finite and > 0")
+        if not (0 < Cb <= 1):
+            raise ValueError(f"'Cb' = {Cb!r}: allowed range (0, 1]")
+        m = rho * Cb * L * B * T
     M, D = bis_scaled(m, L)
     return m, M, D
 
