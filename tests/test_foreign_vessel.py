@@ -5,8 +5,11 @@ with every setting an FMI start value.
 
 * The re-parametrization helper (master/studies/vessel_id.py) recovers the hull's M
   and D from simulated manoeuvres (against the hull's own constants and the closed-form
-  secant of its damping law); from main dimensions it takes the mass (against Fossen's
-  Bis values), rho C_B L B T only as a fallback it states.
+  secant of its damping law), with the hull's environment switched off and, identified
+  too, with it on (then also the environment's force, against the hull's parameters); it
+  refuses, in one line, data that cannot give positive M and D (thrusters described bow
+  for stern); from main dimensions it takes the mass (against Fossen's Bis values),
+  rho C_B L B T only as a fallback it states.
 * mr_ekf + dtvsc and mr_ekf + dp_pid hold a stated footprint and make a 10 m / 10 deg
   move. Footprint (stated, not fitted): within FOOTPRINT_M = 1 m (1 % of the length) and
   FOOTPRINT_DEG = 1 deg of the setpoint, once the filter has settled (from T_SETTLE s)
@@ -16,6 +19,7 @@ with every setting an FMI start value.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 
@@ -75,6 +79,41 @@ def test_identify_recovers_the_hull_from_manoeuvres(hull_id):
         assert abs(r.D[k, k] / secant - 1) < 0.10, (k, r.D[k, k], secant)
         assert r.fit_rms[k] < 0.1
     assert 0.05 < r.speed[0] < 2.0  # a DP-like speed, m/s
+
+
+def _holding_speed(k: int, tau: float) -> float:
+    """The hull's own speed under a constant force tau alone: D_l v + D_q v^2 = tau (closed form)."""
+    return (-H.DL[k] + math.sqrt(H.DL[k] ** 2 + 4.0 * H.DQ[k] * tau)) / (2.0 * H.DQ[k])
+
+
+def test_identify_recovers_the_hull_and_its_environment_when_it_cannot_be_switched_off(foreign_dir):
+    """The hull's default environment (30 kN north, -20 kN east, 0.5 MN.m) stays on, as a foreign
+    vessel's may have to: with environment=True, M, D and the environmental force come out as the
+    hull's own; the fit without it refuses these data."""
+    r = identify(foreign_dir / "hull100.fmu", dataclasses.replace(IFACE, start_values={}), environment=True)
+    env = (3.0e4, -2.0e4, 5.0e5)  # the hull's env.* defaults; at heading 0, R(0)^T b = b
+    for k in range(3):
+        assert abs(r.M[k, k] / H.M_DIAG[k] - 1) < 0.05, (k, r.M[k, k], H.M_DIAG[k])
+        v = _holding_speed(k, r.tau[k])
+        assert abs(r.speed[k] / v - 1) < 0.05, (k, r.speed[k], v)
+        assert abs(r.D[k, k] / (H.DL[k] + H.DQ[k] * v) - 1) < 0.05, (k, r.D[k, k])
+        assert abs(r.env[k] / env[k] - 1) < 0.05, (k, r.env[k])
+    with pytest.raises(ValueError, match="'level'"):
+        identify(foreign_dir / "hull100.fmu", IFACE, level=0.0)
+    # the fit without the environment, on these data: negative M and D (sway), refused with the way out
+    with pytest.raises(RuntimeError, match=r"not both > 0.*identify it too \('environment'\)"):
+        identify(foreign_dir / "hull100.fmu", dataclasses.replace(IFACE, start_values={}))
+
+
+def test_identify_refuses_data_that_cannot_give_positive_m_and_d(foreign_dir):
+    """Thrusters described the wrong way round (bow for stern): the yaw moment the allocation asks
+    for turns the hull the other way; the fit's M and D for yaw are then negative, and it says so
+    in one line."""
+    mirrored = [(-x, y, fm, az, a0) for x, y, fm, az, a0 in THRUSTERS]
+    with pytest.raises(RuntimeError, match=r"^yaw: .*not both > 0") as e:
+        identify(foreign_dir / "hull100.fmu", dataclasses.replace(IFACE, thrusters=mirrored, delivered=None),
+                 environment=True)
+    assert "\n" not in str(e.value)
 
 
 def test_main_dimensions_take_the_mass_and_fall_back_on_cb():
@@ -252,3 +291,16 @@ def test_cli_writes_scenario_parameters_from_main_dimensions(tmp_path, capsys):
     assert main(["vessel-id", str(v)]) == 2
     err = capsys.readouterr().err
     assert "'mass'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_refuses_in_one_line_what_cannot_be_identified(foreign_dir, tmp_path, capsys):
+    from master.cli import main
+
+    v = tmp_path / "mirrored.toml"
+    rows = "".join(f"[[thruster]]\nx = {-x}\ny = {y}\nf_max = {fm}\nthrust = \"azi{i}.thrust_demand\"\n"
+                   f"angle = \"azi{i}.angle_demand\"\n" for i, (x, y, fm) in enumerate(H.THRUSTERS, 1))
+    v.write_text(f'length = 100.0\nenvironment = true\nfmu = "{foreign_dir / "hull100.fmu"}"\nposition = ["true.north", "true.east", "true.heading"]\n'
+                 + rows)
+    assert main(["vessel-id", str(v)]) == 2  # bow for stern, the hull's environment on
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "yaw" in err[0] and "not both > 0" in err[0], err

@@ -8,6 +8,7 @@ VESSEL.toml (paths relative to the file)::
     length = 100.0                      # m, length between perpendiculars
     fmu = "hull100.fmu"                 # identify M, D from this vessel FMU ...
     position = ["true.north", "true.east", "true.heading"]   # its outputs: m, m, rad
+    # environment = true                # its environment stays on: identify it too
     # main_dimensions = {mass = 8.61e6}                      # ... or from L and the mass (kg,
     #                                                        # displacement); without it, from
     # main_dimensions = {B = 20.0, T = 6.0, Cb = 0.7}        # rho Cb L B T (a guess, stated)
@@ -24,7 +25,10 @@ VESSEL.toml (paths relative to the file)::
 
 Prints (or writes) ``[parameters.ekf]`` and ``[parameters.ctrl]`` tables for a scenario
 file, or for a .ssd's ParameterSet. ``Ts`` is not among them: set it to the
-communication step you choose.
+communication step you choose. The identification from an FMU needs the vessel's
+environment off (``[start_values]``), or ``environment = true``: then it identifies a
+constant environmental force too. Where the data cannot give positive M and D it stops
+with one line (exit 2).
 """
 from __future__ import annotations
 
@@ -74,11 +78,17 @@ def main(args) -> int:
                 position=tuple(cfg["position"]), thrust=[t["thrust"] for t in tt], angle=[t.get("angle") for t in tt],
                 thrusters=th, delivered=[tuple(t["delivered"]) for t in tt] if all("delivered" in t for t in tt) else None,
                 start_values=cfg.get("start_values", {}))
-            r = V.identify(args.vessel.parent / cfg["fmu"], iface, level=args.level, duration=args.duration)
+            env_on = cfg.get("environment", False)
+            if not isinstance(env_on, bool):
+                raise ValueError(f"'environment' = {env_on!r}: must be true or false")
+            r = V.identify(args.vessel.parent / cfg["fmu"], iface, level=args.level, duration=args.duration,
+                           environment=env_on)
             M, D = r.M, r.D
-            how = (f"identified from {cfg['fmu']} (level {args.level:g}, {args.duration:g} s per DOF); "
-                   f"speeds reached {np.array2string(r.speed, precision=4)}; rms equation error / |tau| "
-                   f"{np.array2string(r.fit_rms, precision=3)}")
+            found = (f"D the secant at the speeds the forces alone hold, {np.array2string(r.speed, precision=4)}; "
+                     f"environment found {np.array2string(r.env, precision=4)} N, N, N.m" if env_on else
+                     f"speeds reached {np.array2string(r.speed, precision=4)}")
+            how = (f"identified from {cfg['fmu']} (level {args.level:g}, {args.duration:g} s per DOF); {found}; "
+                   f"rms equation error / |tau| {np.array2string(r.fit_rms, precision=3)}")
         elif "main_dimensions" in cfg:
             md = cfg["main_dimensions"]
             unknown = set(md) - {"mass", "B", "T", "Cb"}

@@ -18,8 +18,18 @@ M and D, two ways:
   (2)), and (M_kk, D_kk) is the least-squares fit of the equation error
   M_kk nu_k_dot + D_kk nu_k = tau_k(t) (Ljung 1999, sec. 7.3, linear regression
   of an ARX-type model): the linear model (1) that best matches the vessel over
-  the speeds of the manoeuvre, quadratic damping included in its secant. M and
-  D come out diagonal: couplings (sway-yaw) are not identified.
+  the speeds of the manoeuvre, quadratic damping included in its secant. This
+  needs the vessel's environment switched off (its start values).
+  With ``environment=True``, for a vessel whose environment cannot be switched
+  off: no thrust for the first third of each run, then the force; the fit is
+  M_kk nu_k_dot + D_l nu_k + D_q |nu_k| nu_k - [R(psi)^T b]_k = tau_k(t) with b a
+  constant environmental force in {n} (wind, current, wave drift: the bias of
+  paper (3)) identified with them, and D_kk = D_l + D_q v, the secant at the speed
+  v the force alone holds. The thrust-free third is what tells the environment
+  from the vessel (with a constant tau throughout, tau and b would be one and the
+  same regressor). M and D come out diagonal: couplings (sway-yaw) are not
+  identified. Where the data cannot give M_kk > 0 and D_kk > 0, :func:`identify`
+  refuses (RuntimeError, one line naming the DOF and what it found).
 * :func:`from_main_dimensions` (L, and the mass, or B, T and C_B): the displacement
   m (kg) as given, or, as a fallback only, rho C_B L B T; then Fossen's supply
   vessel in Bis form scaled to m and L (Fossen 2011 App. D;
@@ -86,8 +96,11 @@ class IdResult:
     M: np.ndarray  # 3x3, kg, kg, kg.m2 (diagonal)
     D: np.ndarray  # 3x3, kg/s, kg/s, kg.m2/s (diagonal)
     tau: np.ndarray  # (3,) generalized force of each manoeuvre, N, N, N.m
-    speed: np.ndarray  # (3,) final speed of each manoeuvre, m/s, m/s, rad/s
+    speed: np.ndarray  # (3,) where D is the secant: the final speed, or the speed the force alone holds: m/s, m/s, rad/s
     fit_rms: np.ndarray  # (3,) rms equation error / |tau|, 1
+    env: np.ndarray  # (3,) environment=True: the environment's force each DOF's fit found, [R(psi)^T b]_k at
+    #                  the start, N, N, N.m (else 0)
+    D_quad: np.ndarray  # (3,) environment=True: quadratic damping found, kg/m, kg/m, kg.m2 (else 0)
 
 
 def from_main_dimensions(L: float, B: float | None = None, T: float | None = None, Cb: float | None = None,
@@ -133,18 +146,23 @@ def _capacity_tau(iface: VesselInterface, k: int, level: float):
     return tau, a.thrust, a.alpha
 
 
-def _run(fmu: Path, iface: VesselInterface, thrust, alpha, duration: float, step: float):
+def _run(fmu: Path, iface: VesselInterface, thrust, alpha, duration: float, step: float, t_on: float):
+    """The manoeuvre: the angles from t = 0, no thrust before t_on (s), the thrust from t_on
+    (from t = 0 where t_on is 0)."""
     from fmpy import simulate_fmu
 
-    names, vals = [], []
+    names, vals, off = [], [], []
     for i, n in enumerate(iface.thrust):
         names.append(n)
         vals.append(float(thrust[i]))
+        off.append(0.0)
         if iface.angle[i]:
             names.append(iface.angle[i])
             vals.append(float(alpha[i]))
+            off.append(float(alpha[i]))
     dtype = [("time", np.float64)] + [(n, np.float64) for n in names]
-    sig = np.array([(0.0, *vals), (duration, *vals)], dtype=dtype)
+    rows = [(0.0, *off), (t_on, *off), (t_on, *vals)] if t_on > 0 else [(0.0, *vals)]
+    sig = np.array(rows + [(duration, *vals)], dtype=dtype)
     outs = list(iface.position) + [v for pair in (iface.delivered or []) for v in pair]
     r = simulate_fmu(str(fmu), start_time=0.0, stop_time=duration, step_size=step, output_interval=step,
                      start_values=dict(iface.start_values), input=sig, output=outs)
@@ -152,21 +170,28 @@ def _run(fmu: Path, iface: VesselInterface, thrust, alpha, duration: float, step
 
 
 def identify(fmu: Path | str, iface: VesselInterface, level: float = 0.02, duration: float = 300.0,
-             step: float = 0.5) -> IdResult:
+             step: float = 0.5, environment: bool = False) -> IdResult:
     """M and D (diagonal) of a vessel FMU from three simulated manoeuvres (module doc).
 
     level: fraction of the pure-DOF thrust capacity used (0.02: DP speeds, a few
-    tenths of m/s on a 100 m vessel); duration (s) and step (s) of each run."""
+    tenths of m/s on a 100 m vessel); duration (s) and step (s) of each run.
+    environment: False, the vessel's environment is off (``iface.start_values``): the
+    thrust from t = 0 and the fit M_kk nu_dot + D_kk nu = tau; True, it may be on: the thrust
+    on from a third of the duration and the fit with quadratic damping and a constant
+    environmental force (module doc), D_kk the secant where the force alone holds the vessel."""
     if not (0 < level <= 1):
         raise ValueError(f"'level' = {level!r}: allowed range (0, 1]")
+    if not (math.isfinite(duration) and duration >= 30.0 * step and step > 0):
+        raise ValueError(f"'duration' = {duration!r} s: must be at least 30 steps of {step!r} s")
     fmu = Path(fmu)
     th = iface.thrusters
     x, y = np.array([t[0] for t in th]), np.array([t[1] for t in th])
     M, D = np.zeros((3, 3)), np.zeros((3, 3))
-    taus, speeds, rms = np.zeros(3), np.zeros(3), np.zeros(3)
+    taus, speeds, rms, env, quad = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    t_on = step * round(duration / 3.0 / step) if environment else 0.0  # on a communication point
     for k in range(3):
         tau, thrust, alpha = _capacity_tau(iface, k, level)
-        r = _run(fmu, iface, thrust, alpha, duration, step)
+        r = _run(fmu, iface, thrust, alpha, duration, step, t_on)
         t = r["time"]
         n, e, psi = (np.asarray(r[c], float) for c in iface.position)
         dn, de, dpsi = (np.gradient(v, t) for v in (n, e, psi))
@@ -180,17 +205,42 @@ def identify(fmu: Path | str, iface: VesselInterface, level: float = 0.02, durat
             tk = [np.sum(f * np.cos(a), 0), np.sum(f * np.sin(a), 0),
                   np.sum(x[:, None] * f * np.sin(a) - y[:, None] * f * np.cos(a), 0)][k]
         else:
-            tk = np.full_like(t, tau[k])
+            tk = np.where(t >= t_on - 1e-9, tau[k], 0.0)
+        # the environment's share of DOF k: [R(psi)^T b]_k, b = (b_n, b_e, b_psi) constant in {n}
+        bias = [np.column_stack([c, s]), np.column_stack([-s, c]), np.ones((len(t), 1))][k]
         sel = slice(2, len(t) - 2)  # central differences only
-        A = np.column_stack([vdot[sel], v[sel]])
-        (m_kk, d_kk), *_ = np.linalg.lstsq(A, tk[sel], rcond=None)
+        if environment:
+            A = np.column_stack([vdot[sel], v[sel], np.abs(v[sel]) * v[sel], -bias[sel]])
+        else:
+            A = np.column_stack([vdot[sel], v[sel]])
+        sol, *_ = np.linalg.lstsq(A, tk[sel], rcond=None)
+        if environment:
+            m_kk, d_l, d_q = float(sol[0]), float(sol[1]), float(sol[2])
+            v_tau = _holding_speed(tau[k], d_l, d_q)
+            d_kk = d_l + d_q * v_tau  # the secant of D_l v + D_q |v| v where the force alone holds the vessel
+        else:
+            m_kk, d_kk, d_q, v_tau = float(sol[0]), float(sol[1]), 0.0, float(v[-3])  # the run's final speed
         if not (m_kk > 0 and d_kk > 0):
-            raise RuntimeError(f"{DOFS[k]}: the manoeuvre gave M = {m_kk:g}, D = {d_kk:g}; "
-                               f"try a longer 'duration' or another 'level'")
-        M[k, k], D[k, k] = m_kk, d_kk
-        taus[k], speeds[k] = tau[k], v[-3]
-        rms[k] = float(np.sqrt(np.mean((A @ [m_kk, d_kk] - tk[sel]) ** 2)) / abs(tau[k]))
-    return IdResult(M, D, taus, speeds, rms)
+            hint = "" if environment else "; if its environment cannot be switched off, identify it too ('environment')"
+            raise RuntimeError(f"{DOFS[k]}: the manoeuvres give M = {m_kk:.4g}, D = {d_kk:.4g}, not both > 0: these "
+                               f"data cannot identify the vessel (a longer 'duration', another 'level', or the "
+                               f"vessel's own M and D{hint})")
+        M[k, k], D[k, k], quad[k] = m_kk, d_kk, d_q
+        taus[k], speeds[k] = tau[k], v_tau
+        rms[k] = float(np.sqrt(np.mean((A @ sol - tk[sel]) ** 2)) / abs(tau[k]))
+        env[k] = float(bias[0] @ sol[3:]) if environment else 0.0  # at the start heading
+    return IdResult(M, D, taus, speeds, rms, env, quad)
+
+
+def _holding_speed(tau: float, d_l: float, d_q: float) -> float:
+    """The speed v >= 0 at which D_l v + D_q v^2 = tau > 0 (the force alone holds the vessel there);
+    for D_q <= 0, or no such root, tau / D_l (0 if D_l <= 0: then the fit is refused anyway)."""
+    disc = d_l * d_l + 4.0 * d_q * tau
+    if d_q > 0 and disc >= 0:
+        den = d_l + math.sqrt(disc)
+        if den > 0:
+            return 2.0 * tau / den  # the positive root, without cancellation
+    return tau / d_l if d_l > 0 else 0.0
 
 
 def _scale(unit: str | None, k_m: float, k_L: float) -> float:
