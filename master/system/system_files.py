@@ -29,8 +29,10 @@ from master.system.paper_system import (
     schedule_connections,
     ssp_name,
 )
+from master.system.mapping import run_setup
 from master.system.scenario import Scenario, load_scenario
-from master.system.ssd_writer import _md_vars, write_ssd, write_ssp
+from master.system.ssd import SystemDescription, load_ssd
+from master.system.ssd_writer import write_ssd, write_ssp
 
 
 def write_system_files(out_dir: Path | str, step_sizes: dict[str, float] | None = None) -> list[Path]:
@@ -71,26 +73,14 @@ def schedule_parameters(scenario: Scenario) -> dict[str, Any]:
     return p
 
 
-def case_parameters(scenario: Scenario, fmus: dict[str, Path]) -> dict[str, dict[str, Any]]:
-    """What ``dpcosim run`` sets in the FMUs for ``scenario`` under the Jacobi algorithm, the
-    one that libcosim and OMSimulator couple the FMUs by: the scenario's own mapping
-    (:meth:`Scenario.fmu_parameters`), then the master's two rules, each unless the scenario
-    sets the value: a sampled-data FMU's ``Ts`` is its communication step (``rates``;
-    master/studies/runner.py), and a controller's ``delay.predict`` is 1, one sample of the
-    Jacobi loop delay (:data:`STANDARD_MASTER_PARAMETERS`, as master/engine/execution.py sets
-    it for ``--algorithm jacobi``). ``fmus``: component -> FMU file (their variables decide
-    where the rules apply). tests/test_case_archives.py checks the result against what
-    ``dpcosim run`` hands its engine."""
-    pars = scenario.fmu_parameters()
-    for c, fmu in fmus.items():
-        variables = _md_vars(Path(fmu)) or {}
-        own = pars.setdefault(c, {})
-        if c in scenario.rates and "Ts" in variables and "Ts" not in scenario.parameters.get(c, {}):
-            own["Ts"] = scenario.rates[c]
-        for var, val in STANDARD_MASTER_PARAMETERS.get(c, {}).items():
-            if var in variables and var not in own:
-                own[var] = val
-    return {c: p for c, p in pars.items() if c in fmus and p}
+def case_parameters(scenario: Scenario, system: SystemDescription) -> dict[str, dict[str, Any]]:
+    """What ``dpcosim run`` sets in the FMUs of the paper ``system`` for ``scenario`` under the
+    Jacobi algorithm, the one that libcosim and OMSimulator couple the FMUs by: the one mapping
+    of a scenario onto a system's FMUs, :func:`master.system.mapping.run_setup` (the scenario's
+    own values, each sampled-data FMU's ``Ts`` at its step, the controller's ``delay.predict``
+    of one sample), checked against the FMUs first. tests/test_case_archives.py checks the
+    result against what ``dpcosim run`` hands its engine."""
+    return {c: p for c, p in run_setup(scenario, system, "jacobi").parameters.items() if p}
 
 
 def write_case_ssp(path: Path | str, scenario: Scenario, fmu_dir: Path | str, controller: str = "dtvsc") -> Path:
@@ -112,7 +102,10 @@ def write_case_ssp(path: Path | str, scenario: Scenario, fmu_dir: Path | str, co
     fmus = {c: fmu_dir / f for c, f in comps.items()}
     steps = {c: float(scenario.rates.get(c, PAPER_STEP_SIZES[c])) for c in PAPER_COMPONENTS}
     steps[SCHEDULE] = steps[CONTROLLER]
-    pars = case_parameters(scenario, fmus)
+    paper = fmu_dir / controller_ssd_name(controller)
+    if not paper.is_file():
+        raise ValueError(f"{paper}: no paper system beside the FMUs (write_system_files writes it)")
+    pars = case_parameters(scenario, load_ssd(paper))
     pars[SCHEDULE] = schedule_parameters(scenario)
     desc = f"{scenario.description} (controller {comps[CONTROLLER]}; paper system, Raspa et al. 2013)"
     return write_ssp(path, fmus, connections=paper_connections() + schedule_connections(), step_sizes=steps,
