@@ -5,8 +5,11 @@ with every setting an FMI start value.
 
 * The re-parametrization helper (master/studies/vessel_id.py) recovers the hull's M
   and D from simulated manoeuvres (against the hull's own constants and the closed-form
-  secant of its damping law), and from main dimensions (against rho C_B L B T and
-  Fossen's Bis values).
+  secant of its damping law), with the hull's environment switched off and, identified
+  too, with it on (then also the environment's force, against the hull's parameters); it
+  refuses, in one line, data that cannot give positive M and D (thrusters described bow
+  for stern); from main dimensions it takes the mass (against Fossen's Bis values),
+  rho C_B L B T only as a fallback it states.
 * mr_ekf + dtvsc and mr_ekf + dp_pid hold a stated footprint and make a 10 m / 10 deg
   move. Footprint (stated, not fitted): within FOOTPRINT_M = 1 m (1 % of the length) and
   FOOTPRINT_DEG = 1 deg of the setpoint, once the filter has settled (from T_SETTLE s)
@@ -16,6 +19,7 @@ with every setting an FMI start value.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 
@@ -77,12 +81,54 @@ def test_identify_recovers_the_hull_from_manoeuvres(hull_id):
     assert 0.05 < r.speed[0] < 2.0  # a DP-like speed, m/s
 
 
-def test_main_dimensions_give_the_displacement_and_the_bis_model():
+def _holding_speed(k: int, tau: float) -> float:
+    """The hull's own speed under a constant force tau alone: D_l v + D_q v^2 = tau (closed form)."""
+    return (-H.DL[k] + math.sqrt(H.DL[k] ** 2 + 4.0 * H.DQ[k] * tau)) / (2.0 * H.DQ[k])
+
+
+def test_identify_recovers_the_hull_and_its_environment_when_it_cannot_be_switched_off(foreign_dir):
+    """The hull's default environment (30 kN north, -20 kN east, 0.5 MN.m) stays on, as a foreign
+    vessel's may have to: with environment=True, M, D and the environmental force come out as the
+    hull's own; the fit without it refuses these data."""
+    r = identify(foreign_dir / "hull100.fmu", dataclasses.replace(IFACE, start_values={}), environment=True)
+    env = (3.0e4, -2.0e4, 5.0e5)  # the hull's env.* defaults; at heading 0, R(0)^T b = b
+    for k in range(3):
+        assert abs(r.M[k, k] / H.M_DIAG[k] - 1) < 0.05, (k, r.M[k, k], H.M_DIAG[k])
+        v = _holding_speed(k, r.tau[k])
+        assert abs(r.speed[k] / v - 1) < 0.05, (k, r.speed[k], v)
+        assert abs(r.D[k, k] / (H.DL[k] + H.DQ[k] * v) - 1) < 0.05, (k, r.D[k, k])
+        assert abs(r.env[k] / env[k] - 1) < 0.05, (k, r.env[k])
+    with pytest.raises(ValueError, match="'level'"):
+        identify(foreign_dir / "hull100.fmu", IFACE, level=0.0)
+    # the fit without the environment, on these data: negative M and D (sway), refused with the way out
+    with pytest.raises(RuntimeError, match=r"not both > 0.*identify it too \('environment'\)"):
+        identify(foreign_dir / "hull100.fmu", dataclasses.replace(IFACE, start_values={}))
+
+
+def test_identify_refuses_data_that_cannot_give_positive_m_and_d(foreign_dir):
+    """Thrusters described the wrong way round (bow for stern): the yaw moment the allocation asks
+    for turns the hull the other way; the fit's M and D for yaw are then negative, and it says so
+    in one line."""
+    mirrored = [(-x, y, fm, az, a0) for x, y, fm, az, a0 in THRUSTERS]
+    with pytest.raises(RuntimeError, match=r"^yaw: .*not both > 0") as e:
+        identify(foreign_dir / "hull100.fmu", dataclasses.replace(IFACE, thrusters=mirrored, delivered=None),
+                 environment=True)
+    assert "\n" not in str(e.value)
+
+
+def test_main_dimensions_take_the_mass_and_fall_back_on_cb():
+    m, M, D = from_main_dimensions(100.0, mass=8.0e6)
+    assert m == 8.0e6
+    assert M[0, 0] == pytest.approx(m * BIS_M[0, 0]) and M[2, 2] == pytest.approx(m * 100.0 ** 2 * BIS_M[2, 2])
+    assert from_main_dimensions(100.0, 20.0, 6.0, 0.7, mass=8.0e6)[0] == 8.0e6  # the mass wins
     m, M, D = from_main_dimensions(100.0, 20.0, 6.0, 0.7)
     assert m == pytest.approx(1025.0 * 0.7 * 100 * 20 * 6)
-    assert M[0, 0] == pytest.approx(m * BIS_M[0, 0]) and M[2, 2] == pytest.approx(m * 100.0 ** 2 * BIS_M[2, 2])
     with pytest.raises(ValueError, match="'Cb'"):
         from_main_dimensions(100.0, 20.0, 6.0, 1.5)
+    with pytest.raises(ValueError, match="'mass'"):
+        from_main_dimensions(100.0, 20.0, 6.0)
+    with pytest.raises(ValueError, match="'mass'"):
+        from_main_dimensions(100.0, mass=-1.0)
 
 
 def test_parameters_scale_from_cs3_and_carry_the_vessel(hull_id):
@@ -162,6 +208,31 @@ def test_unwrapped_azimuth_command_is_continuous_across_pi():
     assert io2.pack([1.0], [math.radians(-179)], *([np.zeros(3)] * 10), True)[6] == pytest.approx(math.radians(-179))
 
 
+@pytest.mark.parametrize("cls", [DtvscFmu, DpPidFmu])
+def test_rotation_limit_is_a_parameter_of_both_controllers_and_needs_unwrapped_commands(cls):
+    """alloc.rotation_max reaches the allocation of dtvsc and dp_pid; without alloc.unwrap (a
+    wrapped angle has no total rotation) the FMU refuses its configuration, naming both."""
+    f = cls(instance_name="ctrl", resources=None, visible=False)
+    f.setup_experiment(0.0)
+    f.enter_initialization_mode()
+    f.set_real([f._index["alloc.rotation_max"]], [3.0])
+    f.exit_initialization_mode()
+    assert "alloc.rotation_max" in f._failed_reason and "alloc.unwrap" in f._failed_reason
+    f, _ = inprocess_adapter(cls, "ctrl", **{"alloc.unwrap": True, "alloc.rotation_max": 3.0})
+    assert f.model.alloc.cfg.rotation_max == 3.0
+    f, _ = inprocess_adapter(cls, "ctrl", **{"alloc.unwrap": True})
+    assert f.model.alloc.cfg.rotation_max == 0.0  # unlimited by default
+
+
+def test_limited_commands_are_output_as_the_allocation_gives_them():
+    """With a rotation limit the allocation's angles are continuous already: an unwinding turn
+    (here 4 rad from the last command) is output as it is, not moved to within pi."""
+    io = ControllerIo(1, [0.0], unwrap=True, limited=True)
+    assert io.pack([1.0], [4.0], *([np.zeros(3)] * 10), True)[6] == 4.0
+    with pytest.raises(ValueError, match="alloc.unwrap"):
+        ControllerIo(1, [0.0], unwrap=False, limited=True)
+
+
 def _ekf(**params):
     return inprocess_adapter(MrEkfFmu, "ekf", **params)
 
@@ -199,17 +270,37 @@ def test_cli_writes_scenario_parameters_from_main_dimensions(tmp_path, capsys):
     from master.cli import main
 
     v = tmp_path / "v.toml"
-    v.write_text("length = 100.0\nmain_dimensions = {B = 20.0, T = 6.0, Cb = 0.7}\n"
-                 "[[thruster]]\nx = -45.0\ny = 6.0\nf_max = 4.0e5\n"
+    thrusters = ("[[thruster]]\nx = -45.0\ny = 6.0\nf_max = 4.0e5\n"
                  "[[thruster]]\nx = 40.0\ny = 0.0\nf_max = 2.0e5\nazimuth = false\nalpha0 = 1.5707963267948966\n")
     out = tmp_path / "p.toml"
-    assert main(["vessel-id", str(v), "--controller", "pid", "--out", str(out)]) == 0
-    p = tomllib.loads(out.read_text())["parameters"]
-    m = 1025.0 * 0.7 * 100 * 20 * 6
-    for comp in ("ekf", "ctrl"):
-        assert p[comp]["M[1,1]"] == pytest.approx(m * BIS_M[0, 0])
-        assert p[comp]["n_thrusters"] == 2 and p[comp]["thruster[2].azimuth"] is False
-    assert "pid.omega_n.surge" in p["ctrl"]  # rad/s, Froude-scaled
+    for dims, m, said in (("{mass = 2.4e6}", 2.4e6, "(given)"),
+                          ("{B = 20.0, T = 6.0, Cb = 0.7}", 1025.0 * 0.7 * 100 * 20 * 6, "FALLBACK")):
+        v.write_text(f"length = 100.0\nmain_dimensions = {dims}\n" + thrusters)
+        assert main(["vessel-id", str(v), "--controller", "pid", "--out", str(out)]) == 0
+        p = tomllib.loads(out.read_text())["parameters"]
+        assert said in out.read_text().splitlines()[0]  # how the mass was found, stated
+        for comp in ("ekf", "ctrl"):
+            assert p[comp]["M[1,1]"] == pytest.approx(m * BIS_M[0, 0])
+            assert p[comp]["n_thrusters"] == 2 and p[comp]["thruster[2].azimuth"] is False
+        assert "pid.omega_n.surge" in p["ctrl"]  # rad/s, Froude-scaled
+    assert "no 'mass'" in capsys.readouterr().err  # the fallback is said on stderr too
     v.write_text("length = 100.0\nmain_dimensions = {B = 20.0, T = 6.0, Cb = 0.7}\n")
     assert main(["vessel-id", str(v)]) == 2
     assert "no [[thruster]]" in capsys.readouterr().err
+    v.write_text("length = 100.0\nmain_dimensions = {B = 20.0, T = 6.0}\n" + thrusters)
+    assert main(["vessel-id", str(v)]) == 2
+    err = capsys.readouterr().err
+    assert "'mass'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_refuses_in_one_line_what_cannot_be_identified(foreign_dir, tmp_path, capsys):
+    from master.cli import main
+
+    v = tmp_path / "mirrored.toml"
+    rows = "".join(f"[[thruster]]\nx = {-x}\ny = {y}\nf_max = {fm}\nthrust = \"azi{i}.thrust_demand\"\n"
+                   f"angle = \"azi{i}.angle_demand\"\n" for i, (x, y, fm) in enumerate(H.THRUSTERS, 1))
+    v.write_text(f'length = 100.0\nenvironment = true\nfmu = "{foreign_dir / "hull100.fmu"}"\nposition = ["true.north", "true.east", "true.heading"]\n'
+                 + rows)
+    assert main(["vessel-id", str(v)]) == 2  # bow for stern, the hull's environment on
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "yaw" in err[0] and "not both > 0" in err[0], err

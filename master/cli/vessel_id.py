@@ -8,7 +8,10 @@ VESSEL.toml (paths relative to the file)::
     length = 100.0                      # m, length between perpendiculars
     fmu = "hull100.fmu"                 # identify M, D from this vessel FMU ...
     position = ["true.north", "true.east", "true.heading"]   # its outputs: m, m, rad
-    # main_dimensions = {B = 20.0, T = 6.0, Cb = 0.7}        # ... or from L, B, T, C_B
+    # environment = true                # its environment stays on: identify it too
+    # main_dimensions = {mass = 8.61e6}                      # ... or from L and the mass (kg,
+    #                                                        # displacement); without it, from
+    # main_dimensions = {B = 20.0, T = 6.0, Cb = 0.7}        # rho Cb L B T (a guess, stated)
     [start_values]                      # FMU parameters for the manoeuvres (optional)
     "noise.position" = 0.0
     [[thruster]]                        # one per thruster
@@ -22,10 +25,14 @@ VESSEL.toml (paths relative to the file)::
 
 Prints (or writes) ``[parameters.ekf]`` and ``[parameters.ctrl]`` tables for a scenario
 file, or for a .ssd's ParameterSet. ``Ts`` is not among them: set it to the
-communication step you choose.
+communication step you choose. The identification from an FMU needs the vessel's
+environment off (``[start_values]``), or ``environment = true``: then it identifies a
+constant environmental force too. Where the data cannot give positive M and D it stops
+with one line (exit 2).
 """
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -70,7 +77,7 @@ def _thrusters(path, cfg):
     return out
 
 
-_TOP = ("length", "fmu", "position", "main_dimensions", "start_values", "thruster")
+_TOP = ("length", "fmu", "position", "environment", "main_dimensions", "start_values", "thruster")
 
 
 def _read(path: Path):
@@ -90,13 +97,20 @@ def _read(path: Path):
             string(path, f"thruster[{i}].thrust", required(path, t, "thrust", "the FMU's thrust input", f"thruster[{i}].",
                                                            VesselError), error=VesselError)
         table(path, "start_values", cfg.get("start_values", {}), error=VesselError)
+        boolean(path, "environment", cfg.get("environment", False), error=VesselError)
         if not (path.parent / cfg["fmu"]).is_file():
             raise VesselError(path, "fmu", f"no such file {path.parent / cfg['fmu']}")
     elif "main_dimensions" in cfg:
         md = table(path, "main_dimensions", cfg["main_dimensions"], error=VesselError)
+        unknown_keys(path, "main_dimensions.", md, ("mass", "B", "T", "Cb"), error=VesselError)
+        if "mass" in md:
+            number(path, "main_dimensions.mass", md["mass"], 0.0, lo_open=True, unit="kg", error=VesselError)
         for k, what in (("B", "m, beam"), ("T", "m, draught"), ("Cb", "block coefficient")):
-            number(path, f"main_dimensions.{k}", required(path, md, k, what, "main_dimensions.", VesselError), 0.0,
-                   lo_open=True, error=VesselError)
+            if "mass" not in md:  # the fallback rho Cb L B T needs all three
+                required(path, md, k, f"{what} (or 'mass', kg, the displacement)", "main_dimensions.", VesselError)
+            if k in md:
+                number(path, f"main_dimensions.{k}", md[k], 0.0, 1.0 if k == "Cb" else None, lo_open=True,
+                       error=VesselError)
     else:
         raise VesselError(path, "fmu", "give either 'fmu' (with 'position') or 'main_dimensions'")
     return L, th, cfg
@@ -115,15 +129,27 @@ def main(args) -> int:
                 position=tuple(cfg["position"]), thrust=[t["thrust"] for t in tt], angle=[t.get("angle") for t in tt],
                 thrusters=th, delivered=[tuple(t["delivered"]) for t in tt] if all("delivered" in t for t in tt) else None,
                 start_values=cfg.get("start_values", {}))
-            r = V.identify(args.vessel.parent / cfg["fmu"], iface, level=args.level, duration=args.duration)
+            env_on = cfg.get("environment", False)  # a boolean (_read)
+            r = V.identify(args.vessel.parent / cfg["fmu"], iface, level=args.level, duration=args.duration,
+                           environment=env_on)
             M, D = r.M, r.D
-            how = (f"identified from {cfg['fmu']} (level {args.level:g}, {args.duration:g} s per DOF); "
-                   f"speeds reached {np.array2string(r.speed, precision=4)}; rms equation error / |tau| "
-                   f"{np.array2string(r.fit_rms, precision=3)}")
-        else:
+            found = (f"D the secant at the speeds the forces alone hold, {np.array2string(r.speed, precision=4)}; "
+                     f"environment found {np.array2string(r.env, precision=4)} N, N, N.m" if env_on else
+                     f"speeds reached {np.array2string(r.speed, precision=4)}")
+            how = (f"identified from {cfg['fmu']} (level {args.level:g}, {args.duration:g} s per DOF); {found}; "
+                   f"rms equation error / |tau| {np.array2string(r.fit_rms, precision=3)}")
+        elif "main_dimensions" in cfg:
             md = cfg["main_dimensions"]
-            m, M, D = V.from_main_dimensions(L, float(md["B"]), float(md["T"]), float(md["Cb"]))
-            how = f"from main dimensions (displacement {m:.4g} kg, Fossen supply vessel Bis model)"
+            num = {k: float(v) for k, v in md.items()}
+            m, M, D = V.from_main_dimensions(L, num.get("B"), num.get("T"), num.get("Cb"), mass=num.get("mass"))
+            if "mass" in num:
+                how = f"from the length and the mass {m:.4g} kg (given), Fossen supply vessel Bis model"
+            else:
+                how = (f"from the length and the mass rho Cb L B T = {m:.4g} kg with Cb = {num['Cb']:g}, a FALLBACK: "
+                       "the loop is sensitive to the mass, give 'mass' (kg, the displacement) if it is known; "
+                       "Fossen supply vessel Bis model")
+                print(f"dpcosim vessel-id: note: no 'mass' in main_dimensions: {m:.4g} kg from Cb = {num['Cb']:g}",
+                      file=sys.stderr)
     except (KeyError, ValueError, RuntimeError) as e:  # what the FMU or the identification refused
         raise VesselError(args.vessel, "fmu" if "fmu" in cfg else "main_dimensions",
                           f"{type(e).__name__}: {e}") from None

@@ -57,6 +57,8 @@ FMU_SPECS: dict[str, tuple[str, str]] = {
     "dtvsc": ("fmus.dtvsc.fmu", "DtvscFmu"),
     # conventional nonlinear PID DP controller with the dtvsc interface
     "dp_pid": ("fmus.dp_pid.fmu", "DpPidFmu"),
+    # a scenario's setpoint schedule (paper Table 2) for the controller's eta_ref inputs (the case archives)
+    "setpoint_schedule": ("fmus.setpoint_schedule.fmu", "SetpointScheduleFmu"),
 }
 
 
@@ -647,7 +649,7 @@ def build_all(out_dir: Path | str = DEFAULT_OUT, names: list[str] | None = None)
     out_dir = Path(out_dir)
     paths = [build_fmu(n, out_dir) for n in (names or list(FMU_SPECS))]
     try:
-        from master.system import ssd as system
+        from master.system import system_files as system
     except ImportError:
         system = None
     if system is not None and hasattr(system, "write_system_files"):
