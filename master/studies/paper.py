@@ -48,6 +48,9 @@ READINGS = {
                   {"*": {"plant": {"sea.dir": 2.6179938779914944}}}),
     "waves-90": ("waves travel towards 90 deg (beam seas at psi 0), not 180",
                  {"*": {"plant": {"sea.dir": 1.5707963267948966}}}),
+    "class-prior": ("the filter's wave model starts from the case's Table 1 sea-state class (wave_id.prior 1), "
+                    "not from the scenario's first guess",
+                    {"*": {"ekf": {"wave_id.prior": 1}}}),
 }
 READINGS_SEA = "unscaled"  # the readings are set beside the Sim column, whose sea is Table 1 as printed
 
