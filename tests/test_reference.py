@@ -67,7 +67,7 @@ def test_capability_rule_brakes_without_overshoot(dist, dof, f):
     monotonically (no overshoot), and once nu* has peaked the (20) limiter does not bind:
     the braking K nu* demanded in the linear region stays within a = rho*/Ts (R4)."""
     K, V, rs = derive_bounds(VP.M, VP.D, CAP, 0.1, f)
-    g = ReferenceGenerator(ReferenceParams(derive=False, Kp=tuple(K), V=tuple(V), rho_star=tuple(rs)))
+    g = ReferenceGenerator(ReferenceParams(mode=MODE_DIRECT, derive=False, Kp=tuple(K), V=tuple(V), rho_star=tuple(rs)))
     eta, star = np.zeros(3), np.zeros(3)
     star[dof] = dist
     prev, peaked = 0.0, False

@@ -177,7 +177,9 @@ class ReferenceParams:
     """
 
     Ts: float = 0.1  # s, sample time
-    mode: int = MODE_DIRECT  # 0: paper's direct form (18)-(21); 1: pre-filter reference model; 2: track (20)-(21)
+    # 2 (default): the reference track (20)-(21), the paper's eta*(k) as docs/PAPER.md#eq-20-21 reads it;
+    # 0: the direct form nu* = sat(R^T K (eta* - eta_hat)); 1: pre-filter reference model
+    mode: int = MODE_TRACK
     derive: bool = True  # K, V, rho* from M, D and the thrusters, (R1)-(R4)
     capability_fraction: float = CAPABILITY_FRACTION  # 1, f in (R1)-(R2)
     speed_max: float = 0.055  # m/s, pre-filter translational speed

@@ -12,7 +12,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from master.system.scenario import INTERPRETATIONS
+from master.system.scenario import FIRST_GUESS_OMEGA0_FULL, INTERPRETATIONS
 
 CASES = ("case1", "case2", "case3")
 
@@ -48,9 +48,10 @@ READINGS = {
                   {"*": {"plant": {"sea.dir": 2.6179938779914944}}}),
     "waves-90": ("waves travel towards 90 deg (beam seas at psi 0), not 180",
                  {"*": {"plant": {"sea.dir": 1.5707963267948966}}}),
-    "class-prior": ("the filter's wave model starts from the case's Table 1 sea-state class (wave_id.prior 1), "
-                    "not from the scenario's first guess",
-                    {"*": {"ekf": {"wave_id.prior": 1}}}),
+    "first-guess": ("the filter's wave model starts from the first guess 0.9 rad/s full scale (Table 1's "
+                    "moderate mid-band) with the FMU's sigma, not from the case's sea-state class",
+                    {"*": {"ekf": {"wave_id.prior": 0, **{f"wave.omega0.{d}": FIRST_GUESS_OMEGA0_FULL
+                                                          for d in ("n", "e", "psi")}}}}),
 }
 READINGS_SEA = "unscaled"  # the readings are set beside the Sim column, whose sea is Table 1 as printed
 

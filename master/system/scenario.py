@@ -45,7 +45,9 @@ Format (all keys but ``duration`` and ``setpoints`` optional)::
     [filter]
     wave_omega0 = "sea"          # filter wave model (4) omega0: "sea" (the sea's peak, model
                                  # scale, default), "default" (the FMU's), "first-guess" (0.9 rad/s
-                                 # full scale under this interpretation), or rad/s (model scale)
+                                 # full scale under this interpretation), "class" (omega0 and sigma
+                                 # of the sea_state's Table 1 class, wave_id.prior = 1; needs
+                                 # identify = true and a sea_state), or rad/s (model scale)
     identify = false             # in-loop wave identification (paper Sec. 2.2): wave_id.enabled,
                                  # with wave_id.scale from the interpretation
     sea_state = "any"            # Table 1 band a credible identified peak must lie in
@@ -188,6 +190,9 @@ class Scenario:
             w0, wkey = self.model_omega0(), ("sea.Tp" if "Tp" in sea else "sea.omega0")
         elif w == "first-guess":  # knows only "a Table 1 sea": the filter's default 0.9 rad/s full scale
             w0, wkey = FIRST_GUESS_OMEGA0_FULL * froude_scale, "filter.wave_omega0"
+        elif w == "class":  # knows the sea-state class: the filter starts from the class's band (wave_id.prior)
+            w0, wkey = None, "filter.wave_omega0"
+            a.append((FILTER, "wave_id.prior", 1, wkey))
         else:
             w0, wkey = (None if w == "default" else float(w)), "filter.wave_omega0"
         if w0 is not None and self.sea.get("enable", True) is not False:
@@ -420,14 +425,18 @@ def parse_scenario(raw: dict, path: Path | str = "<scenario>") -> Scenario:
     fil = dict(table(path, "filter", raw.get("filter", {}), error=E))
     unknown_keys(path, "filter.", fil, _FIL, error=E)
     w = fil.get("wave_omega0", "sea")
-    if w not in ("sea", "default", "first-guess"):
+    if w not in ("sea", "default", "first-guess", "class"):
         if isinstance(w, str):
-            raise E(path, "filter.wave_omega0", f"{w!r} is not one of ['sea', 'default', 'first-guess'] or a number")
+            raise E(path, "filter.wave_omega0",
+                    f"{w!r} is not one of ['sea', 'default', 'first-guess', 'class'] or a number")
         fil["wave_omega0"] = _num(path, "filter.wave_omega0", w, 0.0, lo_open=True, unit="rad/s")
     else:
         fil["wave_omega0"] = w
     boolean(path, "filter.identify", fil.get("identify", False), error=E)
     string(path, "filter.sea_state", fil.get("sea_state", "any"), SEA_STATES, error=E)
+    if fil["wave_omega0"] == "class" and (fil.get("identify") is not True or fil.get("sea_state", "any") == "any"):
+        raise E(path, "filter.wave_omega0", "'class' starts the identified wave model from the Table 1 class: it "
+                "needs identify = true and sea_state one of ['calm', 'moderate', 'high']")
     rates = dict(table(path, "rates", raw.get("rates", {}), error=E))
     for k, v in rates.items():
         rates[k] = _num(path, f"rates.{k}", v, 0.0, duration, lo_open=True, unit="s")
