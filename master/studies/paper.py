@@ -88,7 +88,7 @@ def scenario_for(case: str, wave_model: str = "identified"):
 def identification_status(run_dir: Path) -> dict[str, str]:
     """Per DOF, what the in-loop identification did over the run, from the filter's log
     (``fmu_log.txt``): 'identified' (at least one fit accepted), 'refused' (every fit refused,
-    the first guess kept) or 'none' (no identification completed: off, or no full window, e.g.
+    the starting model kept) or 'none' (no identification completed: off, or no full window, e.g.
     the window restarted by a heading change)."""
     log = Path(run_dir) / "fmu_log.txt"
     text = log.read_text() if log.is_file() else ""
@@ -309,7 +309,7 @@ def markdown(allt: dict) -> str:
     md += ["", "In-loop wave identification per DOF (n, e, psi): " + "; ".join(
         f"{c} " + ", ".join(f"{d} {st}" for d, st in (res[beside][c].get("wave_id_status") or {}).items())
         for c in CASES if c in res.get(beside, {})) + " ('refused': not identifiable at the default sensor "
-        "noise, the first guess kept)."]
+        "noise, the starting model kept)."]
     for i in res:
         if i != beside:
             md += ["", f"## Other interpretation of Table 1: {i}", ""] + _md_table(res, i, "ise")
@@ -376,7 +376,7 @@ def print_table(res, beside, stream=None) -> None:
         if st:
             bad = [d for d, v in st.items() if v == "refused"]
             print(f"{c}: wave identification " + ", ".join(f"{d} {v}" for d, v in st.items())
-                  + (f"  ({', '.join(bad)}: not identifiable at the default sensor noise; first guess kept)" if bad else ""),
+                  + (f"  ({', '.join(bad)}: not identifiable at the default sensor noise; starting model kept)" if bad else ""),
                   file=stream)
     if all(c in b for c in ("case1", "case2")):
         gt = {d: b["case2"]["ise"][d] > b["case1"]["ise"][d] for d in DOFS}
