@@ -111,7 +111,9 @@ def test_initial_dependencies_follow_the_physics(fmu_dir):
     for ctrl in ("dtvsc", "dp_pid"):
         c = _initial_deps(_fmu(fmu_dir, ctrl))
         for i in range(1, 7):  # thruster i >= 2 is unused (its command 0) if n_thrusters < i
-            assert c[f"alpha_cmd[{i}]"] == {f"thruster[{i}].alpha0"} | ({"n_thrusters"} if i > 1 else set()), (ctrl, i)
+            # alloc.rotation_max: with a rotation limit the parking angle is output as it is, not wrapped
+            assert c[f"alpha_cmd[{i}]"] - {"alloc.rotation_max"} == (
+                {f"thruster[{i}].alpha0"} | ({"n_thrusters"} if i > 1 else set())), (ctrl, i)
             assert c[f"thrust_cmd[{i}]"] == set()
     ekf = _initial_deps(_fmu(fmu_dir, "mr_ekf"))
     assert ekf["eta_hat.e"] == {"eta0.e"} and ekf["innov.n"] == set()

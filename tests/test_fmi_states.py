@@ -18,7 +18,8 @@ from tests.helpers import PRODUCT_FMUS
 from tests.helpers import Fmu
 
 NAMES = list(PRODUCT_FMUS)
-FOREIGN = {"vessel_plant": "mr_ekf", "mr_ekf": "vessel_plant", "dtvsc": "dp_pid", "dp_pid": "dtvsc"}
+FOREIGN = {"vessel_plant": "mr_ekf", "mr_ekf": "vessel_plant", "dtvsc": "dp_pid", "dp_pid": "dtvsc",
+           "setpoint_schedule": "dtvsc"}
 
 
 def _h(f) -> float:

@@ -170,7 +170,7 @@ def mean_load(plant_params: dict, wind: float, direction_from_deg: float,
     vc = environment(wind)["current"] / math.sqrt(lam)  # m/s, model scale
     towards = float(p["sea.dir"])
     ur, vr = -vc * math.cos(towards), -vc * math.sin(towards)  # nu_r = -nu_c at nu = 0, psi = 0
-    d = plant._d
+    d = [float(x) for x in plant.D.ravel()]  # kg/s, ...: D of the truth model, row by row
     X -= d[0] * ur + d[1] * vr
     Y -= d[3] * ur + d[4] * vr
     N -= d[6] * ur + d[7] * vr

@@ -297,17 +297,19 @@ def _same(x, y) -> bool:
     return x == y or (x != x and y != y)  # NaN == NaN here
 
 
-def _switched(pars: list[Var], to_max: bool = True) -> dict[str, object]:
+def _switched(pars: list[Var], to_max: bool | None = True) -> dict[str, object]:
     """Every switch parameter at another setting: Booleans negated, Integers of at most five
-    values at their maximum (``to_max``) or minimum, where that is not their default
-    (structural ones excepted)."""
+    values at their maximum (``to_max``) or minimum, where that is not their default, or kept
+    at their default (``to_max`` None: a Boolean can matter only with a mode at its default,
+    as the reference start with the default reference form) (structural ones excepted)."""
     out: dict[str, object] = {}
     for v in pars:
         if v.name in _STRUCTURAL:
             continue
         if v.type == "Boolean":
             out[v.name] = not v.start
-        elif v.type == "Integer" and v.min is not None and v.max is not None and v.max - v.min <= 4:
+        elif (to_max is not None and v.type == "Integer" and v.min is not None and v.max is not None
+              and v.max - v.min <= 4):
             x = v.max if to_max else v.min
             out[v.name] = x if x != v.start else (v.min if to_max else v.max)
     return out
@@ -369,7 +371,7 @@ def initial_dependencies(name: str) -> dict[str, list[str]]:
     decl = A.declare()
     pars = [v for v in decl if v.causality == "parameter"]
     out_names = [v.name for v in decl if v.causality == "output"]
-    flips = [_switched(pars, True), _switched(pars, False)]
+    flips = [_switched(pars, True), _switched(pars, False), _switched(pars, None)]
     points = [p for p in (_generic_point(A, pars, {}), _generic_point(A, pars, {}, keep_off=True),
                           *(_generic_point(A, pars, f) for f in flips)) if p is not None]
     bases: list[tuple[dict, bool]] = [({}, True)] + [(p, True) for p in points]
