@@ -274,11 +274,21 @@ def test_angle_options_out_of_range_are_refused_by_name(field, value, name):
         ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, **{field: value}))
 
 
-def test_rotation_limit_with_the_angle_hold_is_refused_by_name():
-    from fmus.common.errors import ParameterError
-    with pytest.raises(ParameterError, match=r"alloc\.rotation_max.*alloc\.hold_thrust"):
-        ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, rotation_max=3.0,
-                                        hold_thrust=0.05))
+@settings(max_examples=15, deadline=None)
+@given(rot_deg=st.floats(200.0, 700.0))
+def test_rotation_limit_holds_with_the_angle_hold_too(rot_deg):
+    """The angle hold (hold_thrust > 0) and a rotation limit together: under a demand turning
+    four times round every azimuth's continuous command stays within alpha0 +- rotation_max and
+    moves at most one slew step a sample."""
+    step, rot = math.radians(6.0), math.radians(rot_deg)
+    A = ThrustAllocator(AllocatorConfig(VP.x, VP.y, VP.f_max, VP.azimuth, VP.alpha0, reversible=True,
+                                        slew_step=step, rotation_max=rot, hold_thrust=0.05))
+    alpha = VP.alpha0.copy()
+    for tau in _turning_demand(4.0):
+        res = A.allocate(tau, None, alpha)
+        assert np.all(np.abs(res.alpha - VP.alpha0) <= rot + 1e-9)
+        assert np.all(np.abs(res.alpha - alpha) <= step + 1e-12)
+        alpha = res.alpha
 
 
 def _turning_demand(n_turns: float, step_deg: float = 2.0, F: float = 12.0, hold: int = 100):

@@ -111,8 +111,8 @@ reached: an unwinding costs thrust for as long as it takes, and that is reported
 unmet. Where no such angle exists (a range below pi that does not contain the
 direction), the command stops at the range's end. Without the limit the angles of a
 demanded force that keeps turning (a slow heading change with a steady environment)
-wind without bound (alloc.unwrap: no limit of its own). The rotation limit applies to the
-plain angle rule: with ``hold_thrust`` > 0 as well the configuration is refused.
+wind without bound (alloc.unwrap: no limit of its own). With the angle hold (``hold_thrust``
+> 0) the held turn is kept within the range the same way.
 """
 from __future__ import annotations
 
@@ -375,6 +375,11 @@ def commands(a, pat, alpha_prev, w):
             fx, fy = z[j], z[j + 1]
             if rev and a.hold[i] > 0.0:
                 al = hold_turn(fx, fy, ap, a.hold[i], slew)
+                if rot > 0.0:  # continuous angles within alpha0 +- rot (the held turn, or the other way round)
+                    d = rotation_limited(ap, wrap_angle(al - ap), a.alpha0[i], rot, rev)
+                    if d > slew or d < -slew:
+                        d = math.copysign(slew, d)
+                    al = ap + d
                 ca, sa = math.cos(al), math.sin(al)
                 w.thrust[i] = clip(fx * ca + fy * sa, -fm, fm)
                 w.alpha[i] = al
@@ -515,10 +520,6 @@ class AllocatorConfig:
         if not (math.isfinite(self.rotation_max) and self.rotation_max >= 0):
             raise ParameterError(f"'alloc.rotation_max' = {self.rotation_max!r} rad: must be finite and >= 0 "
                                  "(0: unlimited)")
-        if self.rotation_max > 0 and self.hold_thrust > 0:
-            raise ParameterError(f"'alloc.rotation_max' = {self.rotation_max!r} rad with 'alloc.hold_thrust' = "
-                                 f"{self.hold_thrust!r}: the angle hold does not keep a rotation limit; set one of "
-                                 "them to 0")
         if not (math.isfinite(self.q_N) and self.q_N > 0):
             raise ParameterError(f"'alloc.q_N' = {self.q_N!r} 1/m2: must be finite and > 0")
         if np.any(~(np.asarray(self.f_max) > 0)):
