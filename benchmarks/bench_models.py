@@ -64,15 +64,19 @@ def _plain(v):
     return v
 
 
-def capture(scenario: str, stop_time: float, fmu_dir: Path) -> dict:
+def capture(scenario: str, stop_time: float, fmu_dir: Path, identify: bool | None = None) -> dict:
     """Run the scenario in-process and record, per model: a deep copy before its first
     step, the arguments of every step and what each returned (and, for the filter,
-    whose step returns nothing, the state after it)."""
+    whose step returns nothing, the state after it). ``identify`` False: the filter's
+    in-loop wave identification off (its wave-model changes between steps are not steps,
+    so a replay of the steps alone is then the run)."""
     from master.studies.runner import ensure_built
     from master.system.scenario import load_scenario
 
     fmu_dir = ensure_built(fmu_dir, quiet=True)
     sc = load_scenario(scenario).with_overrides(duration=stop_time)
+    if identify is False:
+        sc.filter = {**sc.filter, "identify": False, "wave_omega0": "first-guess"}
     rec: dict = {}
     originals = {}
     for comp in MODELS:

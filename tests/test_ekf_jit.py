@@ -156,7 +156,8 @@ def _branch(case):
 def case1_capture(system_dir):
     from benchmarks.bench_models import capture
 
-    return capture("case1", 60.0 if COMPILED else 20.0, system_dir)["ekf"]
+    # identification off: its wave-model updates happen between the captured steps
+    return capture("case1", 60.0 if COMPILED else 20.0, system_dir, identify=False)["ekf"]
 
 
 def test_kernel_records_hold_every_thruster_the_interface_allows():

@@ -93,4 +93,4 @@ def test_jacobi_holds_station_as_gauss_seidel_does(system_dir, tmp_path):
         peaks[label] = _peak(tmp_path / label)
     assert peaks["jacobi"] <= 1.5 * peaks["gs"], peaks
     assert peaks["jacobi"] < 0.1, peaks
-    assert peaks["jacobi0"] > 2.0 * peaks["gs"], peaks
+    assert peaks["jacobi0"] > 2.0 * peaks["jacobi"], peaks  # the same Jacobi run without the prediction
