@@ -12,7 +12,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from master.system.scenario import FIRST_GUESS_OMEGA0_FULL, INTERPRETATIONS
+from master.system.scenario import INTERPRETATIONS
 
 CASES = ("case1", "case2", "case3")
 
@@ -33,7 +33,8 @@ FACTOR = 2.0  # reproduction aim: within x2 of the paper's Sim column (the paper
 
 #: The other readings of the paper's text, each one choice changed from the argued reading (the
 #: case files' defaults, docs/RESULTS.md "Readings"), run under the Sim column's sea (unscaled
-#: Table 1): name -> (what it changes, {case or "*": {component: {variable: value}}}). A case a
+#: Table 1): name -> (what it changes, {case or "*": {component: {variable: value}}}[, the filter's
+#: wave model of scenario_for, where the reading is one]). A case a
 #: reading does not change (Case 3's start) is not run again: its row carries the argued cell.
 _ORIGIN = {"plant": {"eta0.n": 0.0, "eta0.e": 0.0}, "ekf": {"eta0.n": 0.0, "eta0.e": 0.0},
            "ctrl": {"ref.eta0.n": 0.0, "ref.eta0.e": 0.0}}
@@ -50,8 +51,7 @@ READINGS = {
                  {"*": {"plant": {"sea.dir": 1.5707963267948966}}}),
     "first-guess": ("the filter's wave model starts from the first guess 0.9 rad/s full scale (Table 1's "
                     "moderate mid-band) with the FMU's sigma, not from the case's sea-state class",
-                    {"*": {"ekf": {"wave_id.prior": 0, **{f"wave.omega0.{d}": FIRST_GUESS_OMEGA0_FULL
-                                                          for d in ("n", "e", "psi")}}}}),
+                    {"*": {}}, "first-guess"),
 }
 READINGS_SEA = "unscaled"  # the readings are set beside the Sim column, whose sea is Table 1 as printed
 
@@ -69,7 +69,9 @@ def reading_parameters(reading: str, case: str, base: dict | None = None) -> dic
     return out
 
 
-WAVE_MODELS = ("identified", "true-peak")  # the filter's wave model (4): identified in the loop | the sea's peak
+# the filter's wave model (4): identified in the loop from the case's start | the sea's peak | identified
+# from the fixed first guess (the scenario's wave_omega0 = "first-guess", scaled by its mapping)
+WAVE_MODELS = ("identified", "true-peak", "first-guess")
 
 
 def scenario_for(case: str, wave_model: str = "identified"):
@@ -80,6 +82,8 @@ def scenario_for(case: str, wave_model: str = "identified"):
     sc = load_scenario(case)
     if wave_model == "true-peak":
         sc.filter = {**sc.filter, "identify": False, "wave_omega0": "sea"}
+    elif wave_model == "first-guess":
+        sc.filter = {**sc.filter, "wave_omega0": "first-guess"}
     elif wave_model != "identified":
         raise ValueError(f"wave model {wave_model!r} not in {WAVE_MODELS}")
     return sc
@@ -179,8 +183,9 @@ def run_readings(out: Path, readings=tuple(READINGS), cases=CASES, stop_time=Non
         for c in cases:
             pars = reading_parameters(r, c, parameters)
             if pars is not None:
+                wm = READINGS[r][2] if len(READINGS[r]) > 2 else wave_model
                 tasks.append((r, (c, READINGS_SEA, out / "readings" / r / c, fmu_dir, "dtvsc", algorithm, stop_time,
-                                  pars, wave_model)))
+                                  pars, wm)))
     res: dict[str, dict[str, dict]] = {r: {} for r in readings}
     t0 = time.perf_counter()
     import multiprocessing as mp
