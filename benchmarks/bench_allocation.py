@@ -24,7 +24,14 @@ import numpy as np
 from scipy.optimize import minimize
 
 
-def _slsqp(al, A, Qs, owner, tau_s, y0, exact):
+def slsqp_stage3(al, A, Qs, owner, tau_s, y0, exact, ftol, maxiter):
+    """scipy's SLSQP on stage 3a (``exact``: least |y|^2 subject to A y = tau_s) or 3b (least
+    weighted residual + STAGE4_EPS |y|^2), both over C (each azimuth's disc |y_j| <= 1, each fixed
+    thruster's interval), then the allocator's final projection. The one SLSQP formulation of the
+    constrained stages: this benchmark runs it with the old runtime's limits, the tests' oracle
+    (tests/test_allocation_stage3.py) to convergence."""
+    from fmus.common.allocation import STAGE4_EPS
+
     lo = -1.0 if al.cfg.reversible else 0.0
     az = [bool(al.az[i]) for i in owner]
     idx = np.array([j for j in range(len(owner)) if az[j] and (j == 0 or owner[j - 1] != owner[j])], int)
@@ -40,21 +47,27 @@ def _slsqp(al, A, Qs, owner, tau_s, y0, exact):
         return J
 
     cons = [{"type": "ineq", "fun": g, "jac": gj}] if len(idx) else []
+    opts = {"ftol": ftol, "maxiter": maxiter}
     if exact:
         eq = {"type": "eq", "fun": lambda v: A @ v - tau_s, "jac": lambda v: A}
         r = minimize(lambda v: 0.5 * v @ v, y0, jac=lambda v: v, method="SLSQP", bounds=bounds,
-                     constraints=[eq] + cons, options={"ftol": 1e-12, "maxiter": 15})
+                     constraints=[eq] + cons, options=opts)
     else:
         def f(v):
             e = A @ v - tau_s
-            return 0.5 * (e * Qs) @ e + 0.5e-10 * v @ v
+            return 0.5 * (e * Qs) @ e + 0.5 * STAGE4_EPS * v @ v
 
         def fg(v):
-            return A.T @ (Qs * (A @ v - tau_s)) + 1e-10 * v
+            return A.T @ (Qs * (A @ v - tau_s)) + STAGE4_EPS * v
 
-        r = minimize(f, y0, jac=fg, method="SLSQP", bounds=bounds, constraints=cons,
-                     options={"ftol": 1e-20, "maxiter": 30})
+        r = minimize(f, y0, jac=fg, method="SLSQP", bounds=bounds, constraints=cons, options=opts)
     return al._project(r.x, owner)
+
+
+def _slsqp(al, A, Qs, owner, tau_s, y0, exact):
+    """The limits SLSQP ran with as the allocator's solver: 3a ftol 1e-12 / 15 iterations, 3b
+    1e-20 / 30."""
+    return slsqp_stage3(al, A, Qs, owner, tau_s, y0, exact, *((1e-12, 15) if exact else (1e-20, 30)))
 
 
 def main(argv=None) -> int:

@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
-from scipy.optimize import minimize
 
+from benchmarks.bench_allocation import slsqp_stage3
 from fmus.common import jit
 from fmus.common.allocation import DUAL_MAXIT, STAGE4_EPS, AllocatorConfig, ThrustAllocator, dual_newton
 from fmus.common.vessel import VesselParams
@@ -56,27 +56,9 @@ def problem(al, failed):
 
 
 def oracle(al, A, Qs, owner, tau_s, y0, exact):
-    """SLSQP on 3a (exact) or 3b, to convergence, then the allocator's projection."""
-    lo = -1.0 if al.cfg.reversible else 0.0
-    az = [bool(al.az[i]) for i in owner]
-    idx = np.array([j for j in range(len(owner)) if az[j] and (j == 0 or owner[j - 1] != owner[j])], int)
-    bounds = [(-1.0, 1.0) if az[j] else (lo, 1.0) for j in range(len(owner))]
-    cons = [{"type": "ineq", "fun": lambda v: 1.0 - v[idx] ** 2 - v[idx + 1] ** 2}] if len(idx) else []
-    if exact:
-        eq = {"type": "eq", "fun": lambda v: A @ v - tau_s, "jac": lambda v: A}
-        r = minimize(lambda v: 0.5 * v @ v, y0, jac=lambda v: v, method="SLSQP", bounds=bounds,
-                     constraints=[eq] + cons, options={"ftol": 1e-15, "maxiter": 300})
-    else:
-        def f(v):
-            e = A @ v - tau_s
-            return 0.5 * (e * Qs) @ e + 0.5 * STAGE4_EPS * v @ v
-
-        def g(v):
-            return A.T @ (Qs * (A @ v - tau_s)) + STAGE4_EPS * v
-
-        r = minimize(f, y0, jac=g, method="SLSQP", bounds=bounds, constraints=cons,
-                     options={"ftol": 1e-22, "maxiter": 300})
-    return al._project(r.x, owner)
+    """SLSQP on 3a (exact) or 3b, to convergence (300 iterations, tight tolerances), then the
+    allocator's projection: the benchmark's formulation of the two problems."""
+    return slsqp_stage3(al, A, Qs, owner, tau_s, y0, exact, 1e-15 if exact else 1e-22, 300)
 
 
 def in_C(al, y, owner):
