@@ -169,7 +169,7 @@ def test_resume_runs_nothing_and_redoes_broken_or_tampered_records(quick_run, tm
     before = json.loads((out / "capability.json").read_text())
     held = sorted(p for p in (out / "runs").glob("*.json") if json.loads(p.read_text())["held"])
     lost = sorted(p for p in (out / "runs").glob("*.json") if not json.loads(p.read_text())["held"])
-    no_held, as_list, flipped = held[0], held[1], lost[0]
+    no_held, as_list, flipped, other = held[0], held[1], lost[0], held[2]
     r = json.loads(no_held.read_text())
     del r["held"]
     no_held.write_text(json.dumps(r))
@@ -177,16 +177,40 @@ def test_resume_runs_nothing_and_redoes_broken_or_tampered_records(quick_run, tm
     r = json.loads(flipped.read_text())
     r["held"] = True  # a lost run made to look held: its checksum no longer matches
     flipped.write_text(json.dumps(r))
+    r = json.loads(other.read_text())
+    r["task_hash"] = "0" * 24  # a sound record of other inputs (e.g. older FMU sources)
+    r["checksum"] = checksum(r)
+    other.write_text(json.dumps(r))
     capsys.readouterr()
     assert cli(["capability", str(QUICK_SPEC), "--out", str(out), "--workers", "1", "--fmus", str(system_dir)]) == 0
     text = capsys.readouterr().out
     assert f"{no_held}: no 'held': it is run again" in text
     assert f"{as_list}: not a run record (a JSON list): it is run again" in text
     assert f"{flipped}: its content does not match its checksum: it is run again" in text
+    assert f"{other} is of other inputs (spec, criteria or FMU sources): it and any other such run" in text
     after = json.loads((out / "capability.json").read_text())
-    assert after["runs_new"] == 3 and after["runs_redone"] == 3
+    assert after["runs_new"] == 4 and after["runs_redone"] == 3 and after["runs_other_inputs"] == 1
     assert after["time_domain"]["cases"] == before["time_domain"]["cases"]
     assert not json.loads(flipped.read_text())["held"]
+    assert json.loads(other.read_text())["task_hash"] != "0" * 24
+
+
+def test_stored_runs_are_keyed_by_what_the_fmus_compute_not_by_the_interpreter_they_record(monkeypatch, system_dir):
+    """The build fingerprint changes with the interpreter a build records (the FMU looks for that
+    Python), the stored runs' key does not: another virtual environment of the same Python and
+    sources resumes an analysis instead of running it all again. A change of the sources still
+    changes both."""
+    from master.studies.capability import load_spec
+    from master.studies.capability.execute import fmu_sources
+    from master.system import build
+
+    spec = load_spec(QUICK_SPEC, quick=True)
+    before_runs, before_build = fmu_sources(spec, system_dir), build.source_hash("dtvsc")
+    monkeypatch.setattr(build, "recorded_python", lambda: "/another/venv/bin/python3")
+    assert build.source_hash("dtvsc") != before_build
+    assert fmu_sources(spec, system_dir) == before_runs
+    monkeypatch.setattr(build, "DPCOSIM_VERSION", build.DPCOSIM_VERSION + "+changed")
+    assert fmu_sources(spec, system_dir)["dtvsc"] != before_runs["dtvsc"]
 
 
 # ----------------------------------------------------------------------------- published results

@@ -119,14 +119,20 @@ def fingerprint_files(name: str) -> list[tuple[str, Path]]:
     return files
 
 
-def source_hash(name: str) -> str:
+def source_hash(name: str, *, recorded: bool = True) -> str:
     """The build fingerprint of FMU ``name`` (its GUID is made from it): everything the FMU is
     built from (:func:`fingerprint_files`), the versions, the C compiler of the shim and the
     Python the shim records. A change to any of them, the builder alone included, makes an
-    existing build stale (``master.studies.runner`` rebuilds it)."""
+    existing build stale (``master.studies.runner`` rebuilds it).
+
+    ``recorded=False`` leaves out the interpreter's path that the shim records (where the FMU
+    looks for its Python, not what it computes): the fingerprint of what a run of the FMU
+    computes, which stored results are keyed by (a capability analysis's runs stay valid when
+    run again from another virtual environment of the same Python and sources)."""
     h = hashlib.sha256()
-    h.update(f"dpcosim {DPCOSIM_VERSION} pythonfmu {pythonfmu.__version__} python {python_requirement()} "
-             f"recorded {recorded_python()} cc {compiler_id()}".encode())
+    rec = f" recorded {recorded_python()}" if recorded else ""
+    h.update(f"dpcosim {DPCOSIM_VERSION} pythonfmu {pythonfmu.__version__} python {python_requirement()}"
+             f"{rec} cc {compiler_id()}".encode())
     for label, f in fingerprint_files(name):
         h.update(label.encode() + b"\0")
         h.update(f.read_bytes())

@@ -69,8 +69,9 @@ def check_spec_against_fmus(spec: Spec, fmu_dir: Path) -> set[str]:
 
 
 def fmu_sources(spec: Spec, fmu_dir: Path) -> dict[str, str]:
-    """The source hash of every FMU of the spec's system (master.system.build): a change of an
-    FMU's sources makes the stored runs of the old one stale."""
+    """The source hash of every FMU of the spec's system (master.system.build, without the
+    interpreter's path the build records): a change of an FMU's sources makes the stored runs of
+    the old one stale, another virtual environment of the same Python does not."""
     from master.studies.runner import system_path
     from master.system import build as _build
     from master.system.scenario import parse_scenario
@@ -82,7 +83,7 @@ def fmu_sources(spec: Spec, fmu_dir: Path) -> dict[str, str]:
     for c in ssd.components.values():
         name = Path(c.source).stem
         if name in _build.FMU_SPECS:
-            out[name] = _build.source_hash(name)
+            out[name] = _build.source_hash(name, recorded=False)
     return out
 
 
@@ -139,6 +140,7 @@ class Store:
 
     def __init__(self, runs_dir: Path, say: Callable[[str], None]):
         self.dir = runs_dir
+        self.say = say
         self.records: dict[str, dict] = {}
         self.problems: dict[str, str] = {}
         for f in sorted(runs_dir.glob("*.json")):
@@ -167,6 +169,9 @@ class Store:
             return None
         if rec["task_hash"] != thash:
             self.other_inputs += 1
+            if self.other_inputs == 1:  # said at once: a resume that runs everything again is no surprise
+                self.say(f"  stored run {self.dir / (key + '.json')} is of other inputs (spec, criteria or FMU "
+                         "sources): it and any other such run are run again")
             del self.records[key]
             return None
         self.reused += 1
