@@ -2,7 +2,8 @@
 
 * The same scenario and seed give a bit-identical timeseries.csv across runs
   and processes: two independent ``dpcosim run`` subprocesses, started at the
-  same time, and a third run in this process.
+  same time, and a third run in this process; and a fourth without the ISE
+  observer (observing does not act).
 * A different seed gives a different sea (the wave elevation and the measured
   position differ) of the same statistics (the wave elevation's std within
   the sampling spread of the same JONSWAP spectrum).
@@ -42,6 +43,8 @@ def runs(system_dir, tmp_path_factory):
     # meanwhile, in this process: the same seed again, and another seed
     run_scenario("case2", base / "c", fmu_dir=system_dir, stop_time=STOP, seed=5, plots=False)
     run_scenario("case2", base / "d", fmu_dir=system_dir, stop_time=STOP, seed=6, plots=False)
+    # the same seed without the ISE observer (as the capability analysis runs): observing is not acting
+    run_scenario("case2", base / "e", fmu_dir=system_dir, stop_time=STOP, seed=5, plots=False, ise=False)
     for k, p in procs.items():
         _, err = p.communicate(timeout=300)
         assert p.returncode == 0, err.decode()[-3000:]
@@ -58,6 +61,9 @@ def test_same_seed_is_bit_identical_across_processes_and_runs(runs):
     sa = json.loads((runs / "a" / "summary.json").read_text())
     sc = json.loads((runs / "c" / "summary.json").read_text())
     assert sa["ise"] == sc["ise"] and sa["seed"] == 5
+    assert (runs / "e" / "timeseries.csv").read_bytes() == a, "without the ISE observer: timeseries.csv differs"
+    se = json.loads((runs / "e" / "summary.json").read_text())
+    assert se["ise"] is None and se["max_abs_error"] is None and sc["ise"] is not None
 
 
 def test_a_different_seed_gives_a_different_sea_of_the_same_statistics(runs):

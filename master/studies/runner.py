@@ -104,9 +104,12 @@ def run_scenario(scenario: Scenario | str | Path, out_dir: Path | str, fmu_dir: 
                  parameters: dict[str, dict[str, Any]] | None = None,
                  progress: bool = False, plots: bool = True, record_interval: float | None = RECORD_INTERVAL,
                  extra_observers: list | None = None, extra_manipulators: list | None = None,
-                 pacer=None, engine: Callable[..., Execution] = Execution) -> dict[str, Any]:
+                 pacer=None, engine: Callable[..., Execution] = Execution, ise: bool = True) -> dict[str, Any]:
     """Run a scenario and write its folder; return the summary dict. An FMU
     failure writes ``summary.json`` with ``"error"`` and re-raises.
+
+    ``ise=False``: no ISE observer (the summary's ISE and largest-error blocks are None), for
+    runs judged by other observers only, such as the capability analysis's.
 
     ``engine``: what runs the system, called as :class:`~master.engine.execution.Execution`
     is (the system, then ``algorithm``, ``parameters``, ``step_sizes``); the benchmark passes
@@ -120,12 +123,13 @@ def run_scenario(scenario: Scenario | str | Path, out_dir: Path | str, fmu_dir: 
     sysd = load_ssd(ssd)
     setup = run_setup(sc, sysd, algorithm)  # checked against the FMUs before anything runs
     ex = engine(sysd, algorithm=algorithm, parameters=setup.parameters, step_sizes=setup.rates or None)
-    ise = IseObserver()
+    ise = IseObserver() if ise else None
     rec = CsvRecorder(out / "timeseries.csv", interval=record_interval)
     ev = EventManipulator(setup.events)
     ex.add_manipulator(ev)
     ex.add_observer(rec)
-    ex.add_observer(ise)
+    if ise is not None:
+        ex.add_observer(ise)
     for o in extra_observers or []:
         ex.add_observer(o)
     for m in extra_manipulators or []:
@@ -156,11 +160,12 @@ def run_scenario(scenario: Scenario | str | Path, out_dir: Path | str, fmu_dir: 
         err = e
         result = getattr(e, "result", None)
     wall = time.perf_counter() - wall0
-    r = ise.results() if ise.variants else {}
+    r = ise.results() if ise is not None and ise.variants else {}
     summary["ise"] = _ise_block(r.get("setpoint"))
     summary["ise_trajectory"] = _ise_block(r.get("trajectory"))
     summary["ise_setpoint_lf"] = _ise_block(r.get("setpoint_lf"))
-    summary["max_abs_error"] = {k: dict(zip(("n", "e", "psi"), v)) for k, v in ise.max_abs.items()}
+    summary["max_abs_error"] = (None if ise is None else
+                                {k: dict(zip(("n", "e", "psi"), v)) for k, v in ise.max_abs.items()})
     summary["wall_time_s"] = wall
     summary["events_applied"] = [list(a) for a in ev.applied]
     summary["timeseries_rows"] = rec.rows

@@ -291,7 +291,7 @@ def judged_run(sc, obs: "CriteriaObserver", utilisation_limit: float, fmu_dir, e
     breach = error = None
     try:
         run_scenario(sc, Path(tmp), fmu_dir=fmu_dir, plots=False, record_interval=sc.duration,
-                     extra_observers=[obs, *extra_observers], **kw)
+                     extra_observers=[obs, *extra_observers], ise=False, **kw)
     except CriteriaBreach as e:
         breach = str(e)
     except Exception as e:  # noqa: BLE001 - a failed run is a record with its error
