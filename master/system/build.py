@@ -436,13 +436,14 @@ def _cache_dir() -> Path | None:
 
 
 def _cached_initial_dependencies(name: str) -> dict[str, list[str]]:
-    """:func:`initial_dependencies`, kept per build fingerprint (``source_hash``): the analysis
-    runs some ten thousand initializations (about five minutes for dtvsc), and its result
-    changes only with what the fingerprint covers."""
+    """:func:`initial_dependencies`, kept per build fingerprint (``source_hash``, without the
+    interpreter path the build records): the analysis runs some ten thousand initializations
+    (about five minutes for dtvsc), and its result changes only with what the FMU computes, not
+    with where it finds its Python (a build from another virtual environment reuses it)."""
     import json
 
     d = _cache_dir()
-    f = d / f"initial-dependencies-{name}-{source_hash(name)}.json" if d is not None else None
+    f = d / f"initial-dependencies-{name}-{source_hash(name, recorded=False)}.json" if d is not None else None
     if f is not None and f.is_file():
         try:
             return json.loads(f.read_text())
