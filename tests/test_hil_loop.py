@@ -82,10 +82,11 @@ def test_two_process_closed_loop_matches_in_process(hil_fmus, reference, tmp_pat
     assert got["rows"] == ref["rows"]  # the same 120 s at the same base step
     # Real NMEA precision quantizes position to 0.2 mm and heading to 0.001 deg. The exact path is
     # the fine-precision lockstep test below; here the loop must hold station as in-process does.
-    # The DTVSC's discontinuous term (27) and the bounds (20)-(21) of the paper's reference make
-    # the trajectory sensitive to that quantization: measured +21 % RMS over 120 s (+8 % after
-    # 50 s) under the paper's reference, +0.7 % under the pre-filter. Hence 30 %, and the
-    # operator's warning limit on the excursion.
+    # Quantization moves the trajectory: with the allocation's angle hold (the default) the RMS
+    # over 120 s is within -1.6 .. +2.1 % of fine precision over seeds 1-5 (lockstep,
+    # `python -m benchmarks.bench_hil_precision --seeds 1 2 3 4 5 --configs default`); without
+    # the hold's turning cost it was -5.5 .. +35 %. The bound keeps that margin (30 %) for the
+    # two processes, with the operator's warning limit on the excursion.
     assert abs(got["rms"] - ref["rms"]) <= 0.30 * ref["rms"], (got, reference)
     assert got["max"] < WARNING_LIMIT, got
     # the sensor path: every fix the plant made reached the filter (5 Hz / 10 Hz), nothing dropped
