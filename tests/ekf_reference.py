@@ -130,23 +130,29 @@ class ReferenceModel:
         A[i_nu:, i_nu:] = -Mi @ (self.D + self.hull(nu)[1])
         return A
 
-    def noise(self, failed):
-        """E Q E^T of (9): Q = diag(Q_w = I, Q_b, Q_d, Q_nu), E_w of (4), E_nu = M^-1."""
+    def noise(self, failed, dtau=None):
+        """E Q E^T of (9): Q = diag(Q_w = I, Q_b, Q_d, Q_nu(t)), E_w of (4), E_nu = M^-1, with the
+        manoeuvre's Q_nu(t) = diag(Q_nu) + s_t^2 tau_dot tau_dot^T Ts, tau_dot = dtau / Ts (the
+        thrust's change over a period), s_t = thr_timing; dtau None: diag(Q_nu)."""
         nt, p = self.nt, self.p
         G = np.zeros((self.n, self.n))
         G[:6, :6] = self.Ew @ self.Ew.T
         G[9:12, 9:12] = np.diag(p.q_b)
         G[12:12 + nt, 12:12 + nt] = np.diag(np.where(np.asarray(failed, bool)[:nt], 0.0, p.q_d))
         Mi = np.linalg.inv(self.M)
-        G[12 + nt:, 12 + nt:] = Mi @ np.diag(p.q_nu) @ Mi.T
+        Qnu = np.diag(p.q_nu)
+        if dtau is not None:
+            tau_dot = np.asarray(dtau, float) / p.Ts
+            Qnu = Qnu + p.thr_timing ** 2 * np.outer(tau_dot, tau_dot) * p.Ts
+        G[12 + nt:, 12 + nt:] = Mi @ Qnu @ Mi.T
         return G
 
-    def discretise(self, x, u, alpha, failed, dt):
+    def discretise(self, x, u, alpha, failed, dt, dtau=None):
         """(x+, Phi, Q_D): the exact solution over dt of (9) linearised at x with the ZOH
         input, and the exact discretisation (11) of its covariance, by scipy's expm."""
         n = self.n
         A = self.jacobian(x, u, alpha, failed)
-        G = self.noise(failed)
+        G = self.noise(failed, dtau)
         F = sla.expm(np.block([[-A, G], [np.zeros((n, n)), A.T]]) * dt)  # Van Loan (1978)
         Phi = F[n:, n:].T
         Qd = Phi @ F[:n, n:]
@@ -173,6 +179,7 @@ class ReferenceFilter:
         self.innov = list(f.innov_l)
         st = f._status[0]
         self.f_thr, self.a_thr = st["f_thr"][:f.nt].copy(), st["a_thr"][:f.nt].copy()
+        self.tau_thr = st["tau_thr"].copy()  # the thrust force of the previous prediction (N, N, N.m)
 
     def _actuators(self, u, alpha, fl, dt):
         """(mean thrust, mean azimuth) of each thruster over dt; the states advance to dt."""
@@ -259,7 +266,9 @@ class ReferenceFilter:
             ui, ai = u, alpha
             if p.thr_model:
                 ui, ai = self._actuators(u, alpha, fl, p.Ts)
-            x, Phi, Qd = m.discretise(x, ui, ai, fl, p.Ts)
+            tau = m.thrust_matrix(ai, fl) @ m.u_eff(ui, fl)
+            dtau, self.tau_thr = tau - self.tau_thr, tau
+            x, Phi, Qd = m.discretise(x, ui, ai, fl, p.Ts, dtau)
             P = Phi @ P @ Phi.T + Qd
         self.x, self.P, self.failed = x, 0.5 * (P + P.T), fl
 

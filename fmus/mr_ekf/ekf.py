@@ -84,6 +84,12 @@ DNL_DEFAULT = (0.5 * RHO_TANK * 0.5 * CS3_BEAM * CS3_DRAFT,  # X_uu, kg/m
 #: 60 deg/s at model scale)
 THR_T_DEFAULT = 0.3  # s
 THR_SLEW_DEFAULT = math.radians(60.0)  # rad/s
+#: std of the instant a thrust command takes effect relative to the filter's (s), for the
+#: manoeuvre's process noise (kernels.manoeuvre_g): one plant step of the paper system (0.05 s,
+#: half the filter period), by which its Gauss-Seidel master hands the plant each new command
+#: before the filter (measured: the plant's delivered thrust equals the filter's actuator model
+#: 0.05 s later, docs/fmus/mr_ekf_model.md); a property of the host's schedule, not of the vessel
+THR_TIMING_DEFAULT = 0.05  # s
 Q_B_DEFAULT = (1e-3, 1e-3, 1e-4)  # N^2/s, N^2/s, N^2.m^2/s: bias random walk (3)
 Q_D_DEFAULT = 1e-5  # N^2/s per thruster: 100x below Q_b so that b takes common forces
 Q_NU_DEFAULT = (1e-2, 1e-2, 1e-3)  # N^2.s, N^2.s, N^2.m^2.s: unmodelled force w_nu (8)
@@ -213,6 +219,7 @@ class EkfParams:
     thr_model: bool = True  # the commands act through the thrusters' dynamics (kernels.actuators)
     thr_T: float = THR_T_DEFAULT  # s, thrust time constant
     thr_slew: float = THR_SLEW_DEFAULT  # rad/s, azimuth slew-rate limit
+    thr_timing: float = THR_TIMING_DEFAULT  # s, std of when a thrust command takes effect (Q_nu(t))
     r_pos: np.ndarray = field(default_factory=lambda: np.full(2, R_POS_DEFAULT))  # m^2 (n, e)
     r_psi: float = R_PSI_DEFAULT  # rad^2
     eta0: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m, m, rad
@@ -265,6 +272,8 @@ class EkfParams:
             raise ParameterError(f"'thr.T' = {self.thr_T!r} s: allowed range [0, 100] s")
         if not (math.isfinite(self.thr_slew) and 1e-3 <= self.thr_slew <= 1000.0):
             raise ParameterError(f"'thr.slew' = {self.thr_slew!r} rad/s: allowed range [0.001, 1000] rad/s")
+        if not (math.isfinite(self.thr_timing) and 0.0 <= self.thr_timing <= 10.0):
+            raise ParameterError(f"'thr.timing' = {self.thr_timing!r} s: allowed range [0, 10] s")
         for name, arr in (("eta0", self.eta0), ("nu0", self.nu0), ("b0", self.b0), ("d0", self.d0)):
             a = np.asarray(arr, float)
             if a.shape != ((nt,) if name == "d0" else (3,)) or not np.all(np.isfinite(a)):
@@ -365,6 +374,7 @@ class MrEkf:
         r["M_c"] = [self.M[0, 0], self.M[1, 1], 0.5 * (self.M[1, 2] + self.M[2, 1])]
         r["dnl"] = p.dnl
         r["thr_model"], r["thr_T"], r["thr_slew"] = (1 if p.thr_model else 0), p.thr_T, p.thr_slew
+        r["thr_timing"] = p.thr_timing
         r["q_b"] = p.q_b
         for name, vals in (("q_d", p.q_d), ("p0_d", p.p0_d), ("f_max", v.f_max), ("lx", v.x), ("ly", v.y),
                            ("alpha0", v.alpha0), ("azimuth", np.asarray(v.azimuth, float))):

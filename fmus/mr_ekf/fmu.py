@@ -125,6 +125,12 @@ class MrEkfFmu(FmuAdapter):
                       "(thr.model); default the plant's (assumption: ~1.6 s full scale, Froude-scaled)", 0.0, 100.0))
         v.append(_par("thr.slew", E.THR_SLEW_DEFAULT, "rad/s", "azimuth slew-rate limit (thr.model); default the "
                       "plant's (assumption: 60 deg/s model scale)", 1e-3, 1000.0))
+        v.append(_par("thr.timing", E.THR_TIMING_DEFAULT, "s",
+                      "std of the instant a thrust command takes effect relative to the filter's: the process "
+                      "noise of (8) grows with the model's thrust change dtau per period, Q_nu(t) = Q_nu + "
+                      "(thr.timing^2 / Ts) dtau dtau^T (a timing error's force error thr.timing x dtau/dt); "
+                      "default one plant step of the paper system (0.05 s), not scaled; 0: the constant Q_nu",
+                      0.0, 10.0))
         for k, d in enumerate(_DOF):
             v.append(_par(f"Q.b.{d}", E.Q_B_DEFAULT[k], ("N2/s", "N2/s", "N2.m2/s")[k],
                           f"intensity Q_b of the earth-fixed bias random walk (3), {d}", 0.0))
@@ -240,7 +246,7 @@ class MrEkfFmu(FmuAdapter):
             nonlinear=bool(p["model.nonlinear"]),
             dnl=g(["dnl.X_uu", "dnl.Y_vv", "dnl.N_rr"]),
             thr_model=bool(p["thr.model"]) and not bool(p["thr.delivered"]),
-            thr_T=float(p["thr.T"]), thr_slew=float(p["thr.slew"]),
+            thr_T=float(p["thr.T"]), thr_slew=float(p["thr.slew"]), thr_timing=float(p["thr.timing"]),
             r_pos=g(["R.n", "R.e"]),
             r_psi=float(p["R.psi"]),
             eta0=g([f"eta0.{d}" for d in _DOF]),

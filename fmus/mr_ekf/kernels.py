@@ -66,6 +66,7 @@ MODEL = np.dtype([
     ("thr_model", "i8"),  # 1: the commands reach the model through the thrusters' dynamics (actuators)
     ("thr_T", "f8"),  # thrust time constant of the first-order lag (s); 0: none
     ("thr_slew", "f8"),  # azimuth slew-rate limit (rad/s)
+    ("thr_timing", "f8"),  # std of the instant a thrust command takes effect, relative to the filter's (s)
     ("q_b", "f8", (3,)),  # intensity Q_b of the bias random walk (3) (N^2/s, N^2/s, N^2.m^2/s)
     ("q_d", "f8", (_NT,)),  # intensity Q_d of the thruster-disturbance random walk (7) (N^2/s)
     ("p0_d", "f8", (_NT,)),  # initial variance of d, given again to a restored thruster (N^2)
@@ -102,6 +103,7 @@ STATUS = np.dtype([
     ("failed", "i8", (_NT,)),  # 1: thruster known failed, its u and d removed from the model (1)
     ("f_thr", "f8", (_NT,)),  # thrust of the actuator model at the step's start (N)
     ("a_thr", "f8", (_NT,)),  # azimuth of the actuator model at the step's start (rad)
+    ("tau_thr", "f8", (3,)),  # the model's thrust T(alpha) u over the last prediction, {b} (N, N, N.m)
 ], align=True)
 
 
@@ -271,6 +273,50 @@ def actuators(md, st, u_cmd, alpha_cmd, failed, T, uu):
 
 
 @njit
+def thrust_force(md, T, uu):
+    """The model's thrust force T(alpha) u of (6)-(7) in {b} (N, N, N.m), u without d."""
+    tau = np.zeros(3)
+    for i in range(md.nt):
+        for k in range(3):
+            tau[k] += T[k, i] * uu[i]
+    return tau
+
+
+@njit
+def manoeuvre_g(md, dtau):
+    """G_nu(t) = M^-1 Q_nu(t) M^-T, the intensity of nu_dot's noise in (9) (m^2/s^3, .., rad^2/s^3),
+    with the process noise of the unmodelled force w_nu of (8) that follows the manoeuvre
+
+        Q_nu(t) = diag(Q_nu) + (s_t^2 / dt) dtau dtau^T   (N^2.s, .., N^2.m^2.s)
+
+    s_t = md.thr_timing (s): the thrust force the vessel receives is the model's tau(t) taken at
+    an instant offset by delta, E[delta^2] = s_t^2, from the filter's (the host's schedule: a
+    plant that takes a new command before the filter's next step, as a Gauss-Seidel master with
+    a plant stepping twice per filter period does one plant step early). To first order the
+    force error is delta tau_dot (Taylor), of covariance s_t^2 tau_dot tau_dot^T (rank one: every
+    DOF of tau is shifted by the same delta), over one filter period a held error whose white
+    noise equivalent intensity is that covariance times dt (the discretised white force of
+    intensity q has the mean-force variance q / dt over dt); tau_dot = dtau / dt, dtau the change
+    of the model's thrust force since the previous prediction. Fictitious process noise for a
+    modelling error (Simon 2006, sec. 5.5), of the size of the error. At constant thrust (dtau =
+    0, or dtau None) it is the constant Q_nu: md.G_nu."""
+    G = md.G_nu.copy()
+    if dtau is None:
+        return G
+    if md.thr_timing == 0.0:
+        return G
+    Mi = md.Minv
+    c = md.thr_timing * md.thr_timing / md.dt
+    a = np.empty(3)  # M^-1 dtau
+    for k in range(3):
+        a[k] = Mi[k, 0] * dtau[0] + Mi[k, 1] * dtau[1] + Mi[k, 2] * dtau[2]
+    for k in range(3):
+        for j in range(3):
+            G[k, j] += c * a[k] * a[j]
+    return G
+
+
+@njit
 def set_entry(W, m, i, j, v, dt):
     """Entry A_a[i, j] = v of the augmented LF matrix into the Van Loan matrix W = Z^T,
     Z = [[-A_a, G_a], [0, A_a^T]] dt: Z[i, j] = -dt v and Z[m + j, m + i] = dt v."""
@@ -279,7 +325,7 @@ def set_entry(W, m, i, j, v, dt):
 
 
 @njit
-def van_loan_matrix(md, x, T, uu, failed):
+def van_loan_matrix(md, x, T, uu, failed, dtau=None):
     """The Van Loan (1978) matrix of the LF block linearised at x, transposed: W = Z^T with
     Z = [[-A_a, G_a], [0, A_a^T]] dt, 2m x 2m, m = nl + 1.
 
@@ -292,9 +338,13 @@ def van_loan_matrix(md, x, T, uu, failed):
     * A = df/dz, the Jacobian (10): d(R nu)/dpsi = R'(psi) nu, d(R nu)/dnu = R(psi),
       dnu_dot/dpsi = M^-1 R'(psi)^T b, dnu_dot/db = M^-1 R(psi)^T, dnu_dot/dd = M^-1 T(alpha),
       dnu_dot/dnu = -M^-1 (D + dn/dnu);
-    * G = E Q E^T of (9) on z: diag(Q_b, Q_d, M^-1 Q_nu M^-T), Q_d,i = 0 for a failed thruster.
+    * G = E Q E^T of (9) on z: diag(Q_b, Q_d, M^-1 Q_nu(t) M^-T), Q_d,i = 0 for a failed thruster,
+      Q_nu(t) = diag(Q_nu) + (thr_timing^2 / dt) dtau dtau^T: the force error of a thrust that
+      takes effect thr_timing earlier or later than the model's (:func:`manoeuvre_g`).
 
-    x: the state; T: T(alpha); uu: thrust u (N) per thruster, clipped, 0 if failed."""
+    x: the state; T: T(alpha); uu: thrust u (N) per thruster, clipped, 0 if failed; dtau: the
+    change of the model's thrust force T(alpha) u (N, N, N.m, {b}) since the previous prediction
+    (None: 0, the constant Q_nu)."""
     nt = md.nt
     nl = 9 + nt
     m = nl + 1
@@ -363,28 +413,30 @@ def van_loan_matrix(md, x, T, uu, failed):
             W[6 + i, j_nu + k] = v
             W[m + j_nu + k, m + 6 + i] = -v
     # G dt: Z[i, m + j] = G[i, j] dt is W[m + j, i]
+    G = manoeuvre_g(md, dtau)
     for k in range(3):
         W[m + 3 + k, 3 + k] = md.q_b[k] * dt
         for j in range(3):
-            W[m + j_nu + j, j_nu + k] = md.G_nu[k, j] * dt
+            W[m + j_nu + j, j_nu + k] = G[k, j] * dt
     for i in range(nt):
         W[m + 6 + i, 6 + i] = (0.0 if failed[i] else md.q_d[i]) * dt
     return W
 
 
 @njit
-def predict(md, x, P, T, uu, failed):
+def predict(md, x, P, T, uu, failed, dtau=None):
     """One prediction over dt: x+ = [Phi_w xi; z + int_0^dt e^{A s} ds f(z)] and
     P+ = Phi P Phi^T + Q_D, i.e. the exact ZOH solution of (9) linearised at x (10) and its
     exact discretisation (11). (11)'s B_D = A_c^-1 (A_D - I) B is impossible (A_c is singular:
     eta, b, d integrate), so Van Loan (1978): exp(Z) = [[., F12], [0, F22]] with
     Phi_a = F22^T = [[A_D, dz], [0, 1]] and Q_a = Phi_a F12, whose upper left block is Q_D.
     One exponential gives A_D, the increment dz and Q_D. The wave block (constant) is
-    md.Phi_w, md.Q_w. Returns (x+, P+), new arrays."""
+    md.Phi_w, md.Q_w. dtau: the change of the model's thrust force since the previous prediction
+    (:func:`van_loan_matrix`; None: the constant Q_nu). Returns (x+, P+), new arrays."""
     n = x.shape[0]
     nl = n - 6
     m = nl + 1
-    F = expm_vl_rows(van_loan_matrix(md, x, T, uu, failed), m)  # [F12^T, F22^T] = [F12^T, Phi_a], m x 2m
+    F = expm_vl_rows(van_loan_matrix(md, x, T, uu, failed, dtau), m)  # [F12^T, F22^T] = [F12^T, Phi_a], m x 2m
     Phi = np.zeros((n, n))
     Phi[:6, :6] = md.Phi_w
     Phi[6:, 6:] = F[:nl, m:m + nl]
@@ -621,6 +673,18 @@ def apply_failures(md, st, x, P, failed):
 
 
 @njit
+def thrust_change(md, st, T, uu):
+    """dtau of :func:`manoeuvre_g`: the model's thrust force over this prediction minus the one
+    over the previous prediction (N, N, N.m, {b}); st.tau_thr becomes this one."""
+    tau = thrust_force(md, T, uu)
+    dtau = np.empty(3)
+    for k in range(3):
+        dtau[k] = tau[k] - st.tau_thr[k]
+        st.tau_thr[k] = tau[k]
+    return dtau
+
+
+@njit
 def filter_step(model, status, status_out, x, P, x_out, P_out, inp, failed, pos_count, head_count, k):
     """One filter step [t, t + k dt] (:meth:`.ekf.MrEkf.step` after its input checks):
 
@@ -655,13 +719,13 @@ def filter_step(model, status, status_out, x, P, x_out, P_out, inp, failed, pos_
         T = np.empty((3, nt))
         for _ in range(k):
             actuators(md, st, inp[3:3 + nt], inp[3 + nt:3 + 2 * nt], failed, T, uu)
-            x, P = predict(md, x, P, T, uu, failed)
+            x, P = predict(md, x, P, T, uu, failed, thrust_change(md, st, T, uu))
     else:
         T = thrust_matrix(md, inp[3 + nt:3 + 2 * nt], failed)
         for i in range(nt):
             uu[i] = 0.0 if failed[i] else min(max(inp[3 + i], -md.f_max[i]), md.f_max[i])
         for _ in range(k):
-            x, P = predict(md, x, P, T, uu, failed)
+            x, P = predict(md, x, P, T, uu, failed, thrust_change(md, st, T, uu))
     n = x.shape[0]
     tot = 0.0
     for i in range(n):
