@@ -35,6 +35,13 @@ truth (sensor noise eta_m - eta, LF error eta_lf - eta_hat-, WF error eta_wf - x
 filter's own standard deviations for them (sqrt of the mean of R, of the prior P of eta_LF, of
 xi's wave output and of H P- H^T), with the ratios e^2 / P per part (about 1 for a consistent
 part, below 1 where the filter claims more than there is).
+``--thrust`` also prints, over the same two intervals, how the filter's actuator model (its
+thrusters' state, kernels.actuators) matches the thrust the plant delivers: the RMS and largest
+difference of the yaw moment N = sum_i f_i (x_i sin alpha_i - y_i cos alpha_i) (N.m) at every
+base tick, with the filter's model taken at the same instant and with it shifted by one base tick
+(the filter's state of the next tick), the shift that matches best being the offset of the
+instant a command takes effect in the plant from the filter's (docs/fmus/mr_ekf_model.md,
+``thr.timing``).
 Prints figures; asserts nothing.
 """
 from __future__ import annotations
@@ -115,6 +122,45 @@ class _Parts:
         pass
 
 
+class _Thrust:
+    """Observer (--thrust): per base tick, t, the yaw moment of the plant's delivered thrust and
+    that of the filter's actuator model (its state after its last step, i.e. at its step's end)."""
+
+    def start(self, sim, t0):
+        self.ekf = sim._slaves["ekf"].adapter
+        nt = self.ekf.model.nt
+        self.read = sim.reader([("plant", f"thrust[{i}]") for i in range(1, nt + 1)]
+                               + [("plant", f"alpha[{i}]") for i in range(1, nt + 1)])
+        v = self.ekf.model.p.vessel
+        self.lx, self.ly, self.nt = np.asarray(v.x, float), np.asarray(v.y, float), nt
+        self.rows = []
+
+    def _moment(self, f, a):
+        return float(np.sum(f * (self.lx * np.sin(a) - self.ly * np.cos(a))))
+
+    def observe(self, sim, tick, t):
+        v, nt = np.array(self.read()), self.nt
+        st = self.ekf.model._status[0]
+        self.rows.append((t, self._moment(v[:nt], v[nt:]), self._moment(st["f_thr"][:nt], st["a_thr"][:nt])))
+
+    def stop(self, sim, t, error):
+        pass
+
+
+def thrust_lines(rows: np.ndarray, t0: float, t1: float) -> list[str]:
+    """The --thrust figures over (t0, t1] (see the module doc)."""
+    t, n_pl, n_ek = rows[:, 0], rows[:, 1], rows[:, 2]
+    w = np.flatnonzero((t > t0) & (t <= t1))
+    w = w[w + 1 < len(t)]
+    out = []
+    for shift in (0, 1):
+        e = n_pl[w] - n_ek[w + shift]
+        out.append(f"filter's model {'at the same instant' if shift == 0 else 'one base tick later'}: yaw moment "
+                   f"error RMS {math.sqrt(float(np.mean(e * e))):.3g} N.m, max {float(np.abs(e).max()):.3g} N.m")
+    return ["    thrust: plant's yaw moment RMS " + f"{math.sqrt(float(np.mean(n_pl[w] ** 2))):.3g} N.m; "
+            + "; ".join(out)]
+
+
 def parts_lines(rows: np.ndarray, t0: float, t1: float) -> list[str]:
     """The --parts figures over (t0, t1] per DOF (see the module doc); psi in deg."""
     out = []
@@ -137,9 +183,9 @@ def parts_lines(rows: np.ndarray, t0: float, t1: float) -> list[str]:
     return out
 
 
-def run(sc, fmu_dir: Path, parts: bool = False) -> dict[str, np.ndarray]:
+def run(sc, fmu_dir: Path, parts: bool = False, thrust: bool = False) -> dict[str, np.ndarray]:
     """Run a loaded scenario in-process; the SIGNALS by name, and "t" (with ``parts``, also
-    "parts": the rows of :class:`_Parts`)."""
+    "parts": the rows of :class:`_Parts`; with ``thrust``, "thrust": those of :class:`_Thrust`)."""
     from benchmarks.support.inprocess import InProcessExecution
     from master.engine.observers import EventManipulator
     from master.studies.runner import system_path
@@ -158,12 +204,17 @@ def run(sc, fmu_dir: Path, parts: bool = False) -> dict[str, np.ndarray]:
     pr = _Parts() if parts else None
     if pr is not None:
         ex.add_observer(pr)
+    th = _Thrust() if thrust else None
+    if th is not None:
+        ex.add_observer(th)
     ex.run(sc.duration)
     data = np.array(rec.rows)
     out = {f"{c}.{v}": data[:, i] for i, (c, v) in enumerate(SIGNALS)}
     out["t"] = np.array(rec.t)
     if pr is not None:
         out["parts"] = np.array(pr.rows)
+    if th is not None:
+        out["thrust"] = np.array(th.rows)
     return out
 
 
@@ -219,6 +270,8 @@ def main(argv=None) -> int:
     ap.add_argument("--supply", action="store_true", help="the full-scale supply vessel instead (see the doc)")
     ap.add_argument("--param", action="append", default=[], help="COMPONENT.NAME=VALUE, an extra FMU parameter")
     ap.add_argument("--parts", action="store_true", help="also the parts of S and of the innovations (see the doc)")
+    ap.add_argument("--thrust", action="store_true", help="also the filter's actuator model against the plant's "
+                    "delivered thrust (see the doc)")
     ap.add_argument("--fmus", type=Path, default=Path("build/fmus"))
     a = ap.parse_args(argv)
     from master.studies.runner import ensure_built
@@ -248,7 +301,7 @@ def main(argv=None) -> int:
         pars = {c: dict(v) for c, v in extra.items()}
         pars.setdefault("ctrl", {})["ref.capability_fraction"] = f
         sc = base.with_overrides(duration=t_move + a.window, parameters=pars)
-        d = run(sc, fmu_dir, parts=a.parts)
+        d = run(sc, fmu_dir, parts=a.parts, thrust=a.thrust)
         r = turn_figures(d, t_move, t_move + a.window)
         nis = []
         for ch in ("pos", "head"):
@@ -265,6 +318,11 @@ def main(argv=None) -> int:
             print("\n".join(parts_lines(d["parts"], 100.0, t_move)))
             print(f"    turn {t_move:g}-{t_move + a.window:g} s:")
             print("\n".join(parts_lines(d["parts"], t_move, t_move + a.window)), flush=True)
+        if a.thrust:
+            print(f"    station keeping 100-{t_move:g} s:")
+            print("\n".join(thrust_lines(d["thrust"], 100.0, t_move)))
+            print(f"    turn {t_move:g}-{t_move + a.window:g} s:")
+            print("\n".join(thrust_lines(d["thrust"], t_move, t_move + a.window)), flush=True)
     return 0
 
 

@@ -51,3 +51,18 @@ def test_the_band_covers_the_mean_of_consistent_nis_95_percent_of_the_time():
         lo, hi = r["nis.head.band"]
         inside += lo <= r["nis.head"] <= hi
     assert 0.92 <= inside / 400 <= 0.98
+
+
+def test_thrust_figures_find_the_tick_by_which_the_filters_actuator_model_lags_the_plant():
+    """--thrust: a filter model that is the plant's moment one base tick later matches exactly at
+    the shift of one tick and not at the same instant."""
+    from benchmarks.bench_turns import thrust_lines
+
+    t = np.arange(400) * 0.05
+    n_pl = np.sin(t)
+    n_ek = np.r_[0.0, n_pl[:-1]]  # the filter's state at tick k+1 is the plant's at tick k
+    line = thrust_lines(np.c_[t, n_pl, n_ek], 1.0, 19.0)[0]
+    same, later = line.split("; ")[1:]
+    assert "later" in later and later.endswith("RMS 0 N.m, max 0 N.m")
+    rms_same = float(same.split("RMS ")[1].split(" ")[0])
+    assert rms_same == pytest.approx(np.sqrt(np.mean((np.sin(t) - np.sin(t - 0.05))[21:381] ** 2)), rel=0.05)

@@ -267,6 +267,37 @@ def test_a_heading_change_ends_the_data_bound_of_a_not_identifiable_dof():
     assert any("the data's bound lapses" in m for m in wid.log)
 
 
+def test_fmu_keeps_the_sigma_a_heading_change_raised_until_the_data_bound_it_again():
+    """Through the FMU: the raise at a heading change (the data's bound lapses) is in the model
+    and in its tunable wave.sigma.* parameters from that step on; the adapter does not put the
+    previous model back at the next step (the tunable parameters' sync must see the model in use)."""
+    from fmus.mr_ekf.fmu import MrEkfFmu
+    from tests.helpers import inprocess_adapter
+
+    f, idx = inprocess_adapter(MrEkfFmu, "ekf", **{"wave_id.enabled": True, "wave_id.interval": 100.0,
+                                                   "wave_id.window": 80.0, "wave_id.retry": 10.0})
+    rng = np.random.default_rng(5)
+    sd = np.sqrt(f.model.Rdiag)
+    meas = [idx[f"eta_m.{d}"] for d in W.DOFS]
+    counts = [idx["pos.count"], idx["head.count"]]
+    turn, raised = 60.0, None
+    for k in range(1200):
+        t = k / 10.0
+        psi = math.radians(20.0) if t >= turn else 0.0
+        f.set_real(meas, (sd * rng.standard_normal(3) + [0.0, 0.0, psi]).tolist())
+        f.set_integer(counts, [k // 2, k])
+        trig, before = f.wave_id.heading_triggers, f.model.sigma.copy()
+        assert f.do_step(t, 0.1)
+        if f.wave_id.heading_triggers != trig:
+            raised = f.model.sigma.copy()
+            assert np.all(raised > before)  # the data had lowered every sigma; the turn raises them
+            runs = f.wave_id.runs
+        elif raised is not None and f.wave_id.runs == runs:  # no identification since the turn yet
+            assert np.array_equal(f.model.sigma, raised)
+            assert f.get_real([idx[f"wave.sigma.{d}"] for d in W.DOFS]) == raised.tolist()
+    assert raised is not None and f.wave_id.runs > runs
+
+
 def test_wave_variance_spread_below_the_noise_is_the_welch_chi_square_one():
     """The spread of the estimated wave variance of pure white noise (true value 0) over 400
     seeds is band_variance_sd (the chi-square of Welch's Hann estimate with 50 % overlap and

@@ -363,13 +363,15 @@ class MrEkfFmu(FmuAdapter):
     def _wave_id_step(self, t, eta_m, pos_c, head_c) -> None:
         m = self.model
         wid = self.wave_id
-        fits = wid.step(t, eta_m, int(pos_c) != m.last_pos_count, int(head_c) != m.last_head_count, m)
+        before = m.wave_params_l  # a new list at every change of the wave model
+        wid.step(t, eta_m, int(pos_c) != m.last_pos_count, int(head_c) != m.last_head_count, m)
         if wid.log:
             for msg in wid.log:
                 self.log(f"[{self.MODEL_NAME}:{self.instance_name}] wave_id: {msg}")
             wid.log.clear()
-        if fits is not None:  # identified (only then can the model have changed)
-            # the tunable wave.* parameters show the model in use, so _sync_wave keeps it
+        if m.wave_params_l is not before:  # identified, or a heading change let a bound lapse
+            # the tunable wave.* parameters show the model in use, so _sync_wave keeps it (and does
+            # not put the previous model back at the next step)
             for i, val in zip(self._wave_vrs, m.wave_params_l):
                 self._v[i] = val
 
