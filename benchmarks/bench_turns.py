@@ -36,11 +36,11 @@ filter's own standard deviations for them (sqrt of the mean of R, of the prior P
 xi's wave output and of H P- H^T), with the ratios e^2 / P per part (about 1 for a consistent
 part, below 1 where the filter claims more than there is).
 ``--thrust`` also prints, over the same two intervals, how the filter's actuator model (its
-thrusters' state, kernels.actuators) matches the thrust the plant delivers: the RMS and largest
-difference of the yaw moment N = sum_i f_i (x_i sin alpha_i - y_i cos alpha_i) (N.m) at every
-base tick, with the filter's model taken at the same instant and with it shifted by one base tick
-(the filter's state of the next tick), the shift that matches best being the offset of the
-instant a command takes effect in the plant from the filter's (docs/fmus/mr_ekf_model.md,
+thrusters' state, kernels.actuators, known at the filter's instants) matches the thrust the
+plant delivers: the RMS and largest difference of the yaw moment
+N = sum_i f_i (x_i sin alpha_i - y_i cos alpha_i) (N.m) of the plant at t against the filter's
+model at t and at t + one base tick (the plant's step); the one that matches is the offset of
+the instant a command takes effect in the plant from the filter's (docs/fmus/mr_ekf_model.md,
 ``thr.timing``).
 Prints figures; asserts nothing.
 """
@@ -123,16 +123,18 @@ class _Parts:
 
 
 class _Thrust:
-    """Observer (--thrust): per base tick, t, the yaw moment of the plant's delivered thrust and
-    that of the filter's actuator model (its state after its last step, i.e. at its step's end)."""
+    """Observer (--thrust): per base tick t, the yaw moment of the plant's delivered thrust at t,
+    that of the filter's actuator model (its thrusters' state after its last step) and the time
+    that state is for, the end of the filter's last step: the first filter instant >= t."""
 
     def start(self, sim, t0):
         self.ekf = sim._slaves["ekf"].adapter
-        nt = self.ekf.model.nt
+        m = self.ekf.model
+        nt = m.nt
         self.read = sim.reader([("plant", f"thrust[{i}]") for i in range(1, nt + 1)]
                                + [("plant", f"alpha[{i}]") for i in range(1, nt + 1)])
-        v = self.ekf.model.p.vessel
-        self.lx, self.ly, self.nt = np.asarray(v.x, float), np.asarray(v.y, float), nt
+        v = m.p.vessel
+        self.lx, self.ly, self.nt, self.Ts = np.asarray(v.x, float), np.asarray(v.y, float), nt, m.p.Ts
         self.rows = []
 
     def _moment(self, f, a):
@@ -141,22 +143,25 @@ class _Thrust:
     def observe(self, sim, tick, t):
         v, nt = np.array(self.read()), self.nt
         st = self.ekf.model._status[0]
-        self.rows.append((t, self._moment(v[:nt], v[nt:]), self._moment(st["f_thr"][:nt], st["a_thr"][:nt])))
+        t_model = math.ceil(t / self.Ts - 1e-9) * self.Ts
+        self.rows.append((t, self._moment(v[:nt], v[nt:]), self._moment(st["f_thr"][:nt], st["a_thr"][:nt]), t_model))
 
     def stop(self, sim, t, error):
         pass
 
 
 def thrust_lines(rows: np.ndarray, t0: float, t1: float) -> list[str]:
-    """The --thrust figures over (t0, t1] (see the module doc)."""
-    t, n_pl, n_ek = rows[:, 0], rows[:, 1], rows[:, 2]
-    w = np.flatnonzero((t > t0) & (t <= t1))
-    w = w[w + 1 < len(t)]
+    """The --thrust figures over (t0, t1] (see the module doc): the plant's yaw moment at t
+    against the filter's model at t and at t + one base tick."""
+    t, n_pl, n_ek, t_m = (rows[:, i] for i in range(4))
+    dt = float(np.min(np.diff(t)))
+    w = (t > t0) & (t <= t1)
     out = []
-    for shift in (0, 1):
-        e = n_pl[w] - n_ek[w + shift]
-        out.append(f"filter's model {'at the same instant' if shift == 0 else 'one base tick later'}: yaw moment "
-                   f"error RMS {math.sqrt(float(np.mean(e * e))):.3g} N.m, max {float(np.abs(e).max()):.3g} N.m")
+    for shift, what in ((0.0, "at the same instant"), (dt, f"{dt:g} s later")):
+        k = w & (np.abs(t_m - t - shift) < 1e-6 * max(dt, 1e-9))
+        e = n_pl[k] - n_ek[k]
+        out.append(f"filter's model {what}: yaw moment error RMS {math.sqrt(float(np.mean(e * e))):.3g} N.m, "
+                   f"max {float(np.abs(e).max()):.3g} N.m" if k.any() else f"filter's model {what}: no sample")
     return ["    thrust: plant's yaw moment RMS " + f"{math.sqrt(float(np.mean(n_pl[w] ** 2))):.3g} N.m; "
             + "; ".join(out)]
 

@@ -54,15 +54,19 @@ def test_the_band_covers_the_mean_of_consistent_nis_95_percent_of_the_time():
 
 
 def test_thrust_figures_find_the_tick_by_which_the_filters_actuator_model_lags_the_plant():
-    """--thrust: a filter model that is the plant's moment one base tick later matches exactly at
-    the shift of one tick and not at the same instant."""
+    """--thrust: a plant that delivers at t what the filter's model has at t + 0.05 s (known at the
+    filter's instants, every 0.1 s) matches exactly at that shift and not at the same instant."""
     from benchmarks.bench_turns import thrust_lines
 
-    t = np.arange(400) * 0.05
+    t = np.round(np.arange(1, 400) * 0.05, 10)
+    t_model = np.ceil(t / 0.1 - 1e-9) * 0.1
     n_pl = np.sin(t)
-    n_ek = np.r_[0.0, n_pl[:-1]]  # the filter's state at tick k+1 is the plant's at tick k
-    line = thrust_lines(np.c_[t, n_pl, n_ek], 1.0, 19.0)[0]
+    n_ek = np.sin(t_model - 0.05)  # the model at t_m is the plant's at t_m - 0.05 s
+    line = thrust_lines(np.c_[t, n_pl, n_ek, t_model], 1.0, 19.0)[0]
     same, later = line.split("; ")[1:]
-    assert "later" in later and later.endswith("RMS 0 N.m, max 0 N.m")
+    assert "0.05 s later" in later
+    rms_later = float(later.split("RMS ")[1].split(" ")[0])
     rms_same = float(same.split("RMS ")[1].split(" ")[0])
-    assert rms_same == pytest.approx(np.sqrt(np.mean((np.sin(t) - np.sin(t - 0.05))[21:381] ** 2)), rel=0.05)
+    assert rms_later < 1e-12
+    k = (t > 1.0) & (t <= 19.0) & (np.abs(t_model - t) < 1e-8)
+    assert rms_same == pytest.approx(np.sqrt(np.mean((np.sin(t[k]) - np.sin(t[k] - 0.05)) ** 2)), rel=1e-2)

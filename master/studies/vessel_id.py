@@ -250,8 +250,9 @@ def _scale(unit: str | None, k_m: float, k_L: float) -> float:
     return k_m ** ex.get("kg", 0) * k_L ** ex.get("m", 0) * math.sqrt(k_L) ** ex.get("s", 0)
 
 
-# parameters that describe the vessel itself or a choice, never scaled from CS3
-_NOT_SCALED = ("M[", "D[", "n_thrusters", "thruster[", "Ts", "wave_id.", "nu_source")
+# parameters that describe the vessel itself or a choice, never scaled from CS3 (thr.timing: the
+# host's schedule, like Ts)
+_NOT_SCALED = ("M[", "D[", "n_thrusters", "thruster[", "Ts", "wave_id.", "nu_source", "thr.timing")
 
 
 def vessel_parameters(adapter_cls, M, D, thrusters, L: float) -> dict[str, Any]:
