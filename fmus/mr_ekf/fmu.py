@@ -125,6 +125,12 @@ class MrEkfFmu(FmuAdapter):
                       "(thr.model); default the plant's (assumption: ~1.6 s full scale, Froude-scaled)", 0.0, 100.0))
         v.append(_par("thr.slew", E.THR_SLEW_DEFAULT, "rad/s", "azimuth slew-rate limit (thr.model); default the "
                       "plant's (assumption: 60 deg/s model scale)", 1e-3, 1000.0))
+        v.append(_par("thr.timing", E.THR_TIMING_DEFAULT, "s",
+                      "std of the instant a thrust command takes effect relative to the filter's: the process "
+                      "noise of (8) grows with the model's thrust change dtau per period, Q_nu(t) = Q_nu + "
+                      "(thr.timing^2 / Ts) dtau dtau^T (a timing error's force error thr.timing x dtau/dt); "
+                      "default one plant step of the paper system (0.05 s), not scaled; 0: the constant Q_nu",
+                      0.0, 10.0))
         for k, d in enumerate(_DOF):
             v.append(_par(f"Q.b.{d}", E.Q_B_DEFAULT[k], ("N2/s", "N2/s", "N2.m2/s")[k],
                           f"intensity Q_b of the earth-fixed bias random walk (3), {d}", 0.0))
@@ -240,7 +246,7 @@ class MrEkfFmu(FmuAdapter):
             nonlinear=bool(p["model.nonlinear"]),
             dnl=g(["dnl.X_uu", "dnl.Y_vv", "dnl.N_rr"]),
             thr_model=bool(p["thr.model"]) and not bool(p["thr.delivered"]),
-            thr_T=float(p["thr.T"]), thr_slew=float(p["thr.slew"]),
+            thr_T=float(p["thr.T"]), thr_slew=float(p["thr.slew"]), thr_timing=float(p["thr.timing"]),
             r_pos=g(["R.n", "R.e"]),
             r_psi=float(p["R.psi"]),
             eta0=g([f"eta0.{d}" for d in _DOF]),
@@ -357,13 +363,15 @@ class MrEkfFmu(FmuAdapter):
     def _wave_id_step(self, t, eta_m, pos_c, head_c) -> None:
         m = self.model
         wid = self.wave_id
-        fits = wid.step(t, eta_m, int(pos_c) != m.last_pos_count, int(head_c) != m.last_head_count, m)
+        before = m.wave_params_l  # a new list at every change of the wave model
+        wid.step(t, eta_m, int(pos_c) != m.last_pos_count, int(head_c) != m.last_head_count, m)
         if wid.log:
             for msg in wid.log:
                 self.log(f"[{self.MODEL_NAME}:{self.instance_name}] wave_id: {msg}")
             wid.log.clear()
-        if fits is not None:  # identified (only then can the model have changed)
-            # the tunable wave.* parameters show the model in use, so _sync_wave keeps it
+        if m.wave_params_l is not before:  # identified, or a heading change let a bound lapse
+            # the tunable wave.* parameters show the model in use, so _sync_wave keeps it (and does
+            # not put the previous model back at the next step)
             for i, val in zip(self._wave_vrs, m.wave_params_l):
                 self._v[i] = val
 
