@@ -168,6 +168,14 @@ def block_ratios() -> str:
     return "\n".join(out) + "\n"
 
 
+def block_readings() -> str:
+    """The readings table (each row one choice changed; ISE against the step setpoint, ratio to the
+    paper's column it is set beside), from ``docs/results/table3_all.json``."""
+    from master.studies.paper import readings_markdown
+
+    return "\n".join(readings_markdown(json.loads(RESULTS_JSON.read_text()))) + "\n"
+
+
 def block_values() -> str:
     """The values in force: vessel, reference bounds, band, rates and the cases' sea states."""
     from fmus.common.reference import capability, derive_bounds
@@ -232,7 +240,7 @@ def block_vessel_id() -> str:
     return "\n".join(out) + "\n"
 
 
-BLOCKS = {"results": block_results, "ratios": block_ratios, "values": block_values,
+BLOCKS = {"results": block_results, "ratios": block_ratios, "readings": block_readings, "values": block_values,
           "vessel-id": block_vessel_id}
 
 
