@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import sys
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -57,13 +58,19 @@ def ensure_built(fmu_dir: Path | str = DEFAULT_FMU_DIR, names: list[str] | None 
     or, with ``rebuild_stale``, stale (built from other sources: the source
     hash is in the GUID); then (re)write the system files if anything was
     built. The CLI passes ``rebuild_stale=False`` for a folder the user named
-    (``--fmus``): FMUs given on purpose are used as they are."""
+    (``--fmus``): FMUs given on purpose are used as they are, with a warning on stderr for each
+    that this checkout would build otherwise."""
     fmu_dir = Path(fmu_dir)
     names = names or [n for n in ("vessel_plant", "mr_ekf", "dtvsc", "dp_pid") if n in _build.FMU_SPECS]
     if rebuild_stale:
         todo = [n for n in names if _fmu_stale(fmu_dir / f"{n}.fmu", n)]
     else:
         todo = [n for n in names if not (fmu_dir / f"{n}.fmu").is_file()]
+        for n in names:  # used as given, but never silently: results from other sources say so
+            if n not in todo and _fmu_stale(fmu_dir / f"{n}.fmu", n):
+                print(f"warning: {fmu_dir / (n + '.fmu')} was built from other sources (or by another Python) "
+                      "than this checkout's; used as given (rebuild: dpcosim build --out "
+                      f"{fmu_dir})", file=sys.stderr)
     for n in todo:
         try:
             _build.build_fmu(n, fmu_dir)
