@@ -196,9 +196,9 @@ def test_resume_runs_nothing_and_redoes_broken_or_tampered_records(quick_run, tm
 
 
 def test_stored_runs_are_keyed_by_what_the_fmus_compute_not_by_the_interpreter_they_record(monkeypatch, system_dir):
-    """The build fingerprint changes with the interpreter a build records (the FMU looks for that
-    Python), the stored runs' key does not: another virtual environment of the same Python and
-    sources resumes an analysis instead of running it all again. A change of the sources still
+    """Neither the build fingerprint nor the stored runs' key changes with the interpreter a build
+    records (where the FMU looks for its Python): another virtual environment of the same Python
+    and sources resumes an analysis instead of running it all again. A change of the sources
     changes both."""
     from master.studies.capability import load_spec
     from master.studies.capability.execute import fmu_sources
@@ -207,7 +207,7 @@ def test_stored_runs_are_keyed_by_what_the_fmus_compute_not_by_the_interpreter_t
     spec = load_spec(QUICK_SPEC, quick=True)
     before_runs, before_build = fmu_sources(spec, system_dir), build.source_hash("dtvsc")
     monkeypatch.setattr(build, "recorded_python", lambda: "/another/venv/bin/python3")
-    assert build.source_hash("dtvsc") != before_build
+    assert build.source_hash("dtvsc") == before_build
     assert fmu_sources(spec, system_dir) == before_runs
     monkeypatch.setattr(build, "DPCOSIM_VERSION", build.DPCOSIM_VERSION + "+changed")
     assert fmu_sources(spec, system_dir)["dtvsc"] != before_runs["dtvsc"]

@@ -1,6 +1,6 @@
 """A folder of FMUs the user names (``--fmus DIR`` of paper, robustness) is used as given, but a
-stale FMU in it (built from other sources, or by another Python, than this checkout's: its GUID
-is made from the build fingerprint) is named on stderr, so that results of other sources never
+stale FMU in it (built from other sources than this checkout's: its GUID is made from the build
+fingerprint) is named on stderr, so that results of other sources never
 pass unnoticed; a default folder is rebuilt instead."""
 from __future__ import annotations
 
@@ -17,6 +17,9 @@ def test_a_stale_fmu_given_on_purpose_is_used_as_given_with_a_warning(system_dir
     ensure_built(d, names=["vessel_plant", "mr_ekf", "dtvsc"], quiet=True, rebuild_stale=False)
     assert "warning" not in capsys.readouterr().err  # this checkout's own build: nothing to say
     monkeypatch.setattr(build, "recorded_python", lambda: "/another/venv/bin/python3")
+    ensure_built(d, names=["vessel_plant", "mr_ekf", "dtvsc"], quiet=True, rebuild_stale=False)
+    assert "warning" not in capsys.readouterr().err  # where the FMU finds Python is not its sources
+    monkeypatch.setattr(build, "DPCOSIM_VERSION", build.DPCOSIM_VERSION + "+changed")  # other sources
     ensure_built(d, names=["vessel_plant", "mr_ekf", "dtvsc"], quiet=True, rebuild_stale=False)
     err = capsys.readouterr().err
     for n in ("vessel_plant", "mr_ekf", "dtvsc"):

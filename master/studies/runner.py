@@ -68,8 +68,8 @@ def ensure_built(fmu_dir: Path | str = DEFAULT_FMU_DIR, names: list[str] | None 
         todo = [n for n in names if not (fmu_dir / f"{n}.fmu").is_file()]
         for n in names:  # used as given, but never silently: results from other sources say so
             if n not in todo and _fmu_stale(fmu_dir / f"{n}.fmu", n):
-                print(f"warning: {fmu_dir / (n + '.fmu')} was built from other sources (or by another Python) "
-                      "than this checkout's; used as given (rebuild: dpcosim build --out "
+                print(f"warning: {fmu_dir / (n + '.fmu')} was built from other sources than this "
+                      "checkout's; used as given (rebuild: dpcosim build --out "
                       f"{fmu_dir})", file=sys.stderr)
     for n in todo:
         try:

@@ -119,20 +119,20 @@ def fingerprint_files(name: str) -> list[tuple[str, Path]]:
     return files
 
 
-def source_hash(name: str, *, recorded: bool = True) -> str:
+def source_hash(name: str) -> str:
     """The build fingerprint of FMU ``name`` (its GUID is made from it): everything the FMU is
     built from (:func:`fingerprint_files`), the versions, the C compiler of the shim and the
-    Python the shim records. A change to any of them, the builder alone included, makes an
-    existing build stale (``master.studies.runner`` rebuilds it).
+    Python version. A change to any of them, the builder alone included, makes an existing build
+    stale (``master.studies.runner`` rebuilds it).
 
-    ``recorded=False`` leaves out the interpreter's path that the shim records (where the FMU
-    looks for its Python, not what it computes): the fingerprint of what a run of the FMU
-    computes, which stored results are keyed by (a capability analysis's runs stay valid when
-    run again from another virtual environment of the same Python and sources)."""
+    Not the interpreter path the shim records (:func:`recorded_python`, where the FMU looks for
+    its Python first, not what it computes): ``.venv/bin/python`` and ``.venv/bin/python3``, or
+    another virtual environment of the same Python, make the same FMU, so that neither the build,
+    nor a capability analysis's stored runs, nor the cached initial dependencies are redone for it.
+    An FMU whose recorded interpreter is gone finds another at load time (the shim's search)."""
     h = hashlib.sha256()
-    rec = f" recorded {recorded_python()}" if recorded else ""
-    h.update(f"dpcosim {DPCOSIM_VERSION} pythonfmu {pythonfmu.__version__} python {python_requirement()}"
-             f"{rec} cc {compiler_id()}".encode())
+    h.update(f"dpcosim {DPCOSIM_VERSION} pythonfmu {pythonfmu.__version__} python {python_requirement()} "
+             f"cc {compiler_id()}".encode())
     for label, f in fingerprint_files(name):
         h.update(label.encode() + b"\0")
         h.update(f.read_bytes())
@@ -436,14 +436,13 @@ def _cache_dir() -> Path | None:
 
 
 def _cached_initial_dependencies(name: str) -> dict[str, list[str]]:
-    """:func:`initial_dependencies`, kept per build fingerprint (``source_hash``, without the
-    interpreter path the build records): the analysis runs some ten thousand initializations
-    (about five minutes for dtvsc), and its result changes only with what the FMU computes, not
-    with where it finds its Python (a build from another virtual environment reuses it)."""
+    """:func:`initial_dependencies`, kept per build fingerprint (``source_hash``): the analysis
+    runs some ten thousand initializations (about five minutes for dtvsc), and its result
+    changes only with what the fingerprint covers."""
     import json
 
     d = _cache_dir()
-    f = d / f"initial-dependencies-{name}-{source_hash(name, recorded=False)}.json" if d is not None else None
+    f = d / f"initial-dependencies-{name}-{source_hash(name)}.json" if d is not None else None
     if f is not None and f.is_file():
         try:
             return json.loads(f.read_text())

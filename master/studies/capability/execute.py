@@ -69,9 +69,9 @@ def check_spec_against_fmus(spec: Spec, fmu_dir: Path) -> set[str]:
 
 
 def fmu_sources(spec: Spec, fmu_dir: Path) -> dict[str, str]:
-    """The source hash of every FMU of the spec's system (master.system.build, without the
-    interpreter's path the build records): a change of an FMU's sources makes the stored runs of
-    the old one stale, another virtual environment of the same Python does not."""
+    """The source hash of every FMU of the spec's system (master.system.build): a change of an
+    FMU's sources makes the stored runs of the old one stale, another virtual environment of the
+    same Python does not."""
     from master.studies.runner import system_path
     from master.system import build as _build
     from master.system.scenario import parse_scenario
@@ -83,7 +83,7 @@ def fmu_sources(spec: Spec, fmu_dir: Path) -> dict[str, str]:
     for c in ssd.components.values():
         name = Path(c.source).stem
         if name in _build.FMU_SPECS:
-            out[name] = _build.source_hash(name, recorded=False)
+            out[name] = _build.source_hash(name)
     return out
 
 
