@@ -384,7 +384,8 @@ class FmuAdapter(Fmi2Slave):
                                 f"'{_PHASE_NAMES[self._phase]}'; call exitInitializationMode first")
         if not (step_size > 0.0) or not math.isfinite(step_size):
             return self._refuse(f"doStep refused: communication step h={step_size!r} s must be finite and > 0")
-        if abs(current_time - self._time) > TIME_TOL * max(1.0, abs(self._time)):
+        d = current_time - self._time  # |d| <= TIME_TOL always passes the test below: no calls then
+        if (d > TIME_TOL or d < -TIME_TOL) and abs(d) > TIME_TOL * max(1.0, abs(self._time)):
             return self._refuse(f"doStep refused: currentCommunicationPoint t={current_time!r} s does not continue "
                                 f"the last step, which ended at t={self._time!r} s")
         if self._bad:
@@ -398,13 +399,14 @@ class FmuAdapter(Fmi2Slave):
         h = step_size
         if self._ts_vr is not None:  # a sampled-data FMU: the step as whole samples of Ts
             Ts = v[self._ts_vr]
-            tol = grid_tolerance(Ts, current_time, self._start_time)
-            if step_size <= tol:
-                self._time = current_time + step_size  # a round-off step: nothing to sample
-                return True
-            m = round(step_size / Ts)
-            if m >= 1 and abs(step_size - m * Ts) <= tol:
-                h = m * Ts  # the model sees the exact multiple (its own checks are tight)
+            if step_size != Ts:  # h = Ts (a host's every step) is one whole sample as it is: no tolerance
+                tol = grid_tolerance(Ts, current_time, self._start_time)
+                if step_size <= tol:
+                    self._time = current_time + step_size  # a round-off step: nothing to sample
+                    return True
+                m = round(step_size / Ts)
+                if m >= 1 and abs(step_size - m * Ts) <= tol:
+                    h = m * Ts  # the model sees the exact multiple (its own checks are tight)
         inputs = self.input_values()
         try:
             quiet = _QUIET_ENTER()  # np.errstate(all="ignore"): never print numpy warnings on the host's stderr

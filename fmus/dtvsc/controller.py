@@ -293,7 +293,7 @@ class DtvscController:
         if hit is None:
             hit = self._pattern(key)
         pat = hit[0]
-        kernel = K.dtvsc_sample if self.compiled else _SAMPLE
+        kernel = (_ENTRY or _bind(self._ctl, pat, self._xs, self._w, self._out)) if self.compiled else _SAMPLE
         xs, cur, ctl, w, out = self._xs, self._cur, self._ctl, self._w, self._out
         if kernel(ctl, pat, xs, cur, w, out, a0, a1, a2, b0, b1, b2, c0, c1, c2, m0, m1, m2, False):
             # stage 1 exceeds a limit: the constrained stages 2-4 (allocation.py), then the sample with their z
@@ -359,3 +359,17 @@ class DtvscController:
 
 
 _SAMPLE = jit.interpreted(K.dtvsc_sample)  # the plain-Python form of the kernel
+_ENTRY = None  # the compiled kernel's entry point (_bind)
+
+
+def _bind(ctl, pat, xs, w, out):
+    """The compiled kernel's machine-code entry point (:func:`..common.jit.bound`), which skips
+    numba's typing of the 19 arguments at every sample (four of them records, which its
+    dispatcher types in Python). Every sample of every controller passes arguments of the same
+    numba types: records of this module's dtypes (CONTROLLER, PATTERN, STATE x 2, ALLOCATION)
+    made by :func:`..common.jit.record`, the C-contiguous float64 output array, the record index
+    as an int, the 12 inputs as floats and a bool; so one entry point serves them all, whatever
+    record objects a controller (or a copy of one) holds."""
+    global _ENTRY
+    _ENTRY = jit.bound(K.dtvsc_sample, (ctl, pat, xs, 0, w, out) + (0.0,) * 12 + (False,))
+    return _ENTRY

@@ -39,6 +39,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..common.errors import InputError, ParameterError
+from ..common.jit import bound as _jit_bound
 from ..common.jit import enabled as _jit_enabled
 from ..common.geometry import wrap_angle
 from ..common.variables import UNITS
@@ -99,6 +100,31 @@ GATE_HEAD_DEFAULT = 19.511420964666268
 #: consecutive refusals after which a sensor is re-acquired (gate lock-out recovery):
 #: 10 samples = 2 s of position at 5 Hz, 1 s of heading at 10 Hz
 GATE_REACQUIRE_DEFAULT = 10
+
+
+_ENTRY = None  # the compiled filter_step's entry point (_bind_step)
+
+
+def _bind_step(views, x, P, failed):
+    """The compiled ``filter_step``'s machine-code entry point (:func:`..common.jit.bound`), which
+    skips numba's typing of its 12 arguments at every step (three of them records, which its
+    dispatcher types in Python). Every step of every filter passes arguments of the same numba
+    types: the MODEL and two STATUS records (this package's dtypes), C-contiguous float64 state,
+    covariance, output and input arrays (:func:`_state_arrays`, ``np.empty``, ``np.array`` of
+    floats), the bool failure flags and three ints; so one entry point serves them all."""
+    global _ENTRY
+    _ENTRY = _jit_bound(_kernels.filter_step, (*views, x, P, np.empty_like(x), np.empty_like(P),
+                                               np.zeros(3), failed, 0, 0, 1))
+    return _ENTRY
+
+
+def _state_arrays(x, P, n: int):
+    """The state x (n) and covariance P (n x n) as C-contiguous float64 arrays (the same values;
+    the arrays themselves where they are), as the compiled step takes them."""
+    x, P = np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(P, dtype=np.float64)
+    if x.shape != (n,) or P.shape != (n, n):
+        raise InputError(f"filter state x {x.shape} and covariance P {P.shape}: need ({n},) and ({n}, {n})")
+    return x, P
 
 
 def _load_kernels() -> None:
@@ -459,12 +485,18 @@ class MrEkf:
             fll = np.array(failed, bool).reshape(-1)[:nt].tolist()
         fl = self.failed if fll == self._failed_l else np.array(fll, bool)
         xn, Pn = np.empty(self.n), np.empty((self.n, self.n))
-        kern = _kernels.filter_step if self._jit else _kernels.filter_step.py_func
-        if not kern(*self._views(), self.x, self.P, xn, Pn, np.array(em + ul + al), fl, int(pos_count),
-                    int(head_count), k):
+        x, P = self.x, self.P
+        if self._jit:
+            if x is not getattr(self, "_x_made", None) or P is not getattr(self, "_P_made", None):
+                x, P = _state_arrays(x, P, self.n)  # set from outside: as the kernel's entry point takes them
+            kern = _ENTRY or _bind_step(self._views(), x, P, fl)
+        else:
+            kern = _kernels.filter_step.py_func
+        if not kern(*self._views(), x, P, xn, Pn, np.array(em + ul + al), fl, int(pos_count), int(head_count), k):
             raise FloatingPointError("filter state became non-finite; step refused, state kept")
         # commit
         self.x, self.P = xn, Pn
+        self._x_made, self._P_made = xn, Pn  # the kernel's own arrays: of the entry point's types
         self._status, self._status_next = self._status_next, self._status
         self._status_l = self._status.tolist()[0]
         if fl is not self.failed:
