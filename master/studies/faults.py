@@ -107,10 +107,11 @@ def _run(sc: Scenario, out: Path, fmu_dir: Path, seed: int | None) -> dict:
 def run_tasks(tasks: list[tuple[Scenario, Path, Path, int | None]], jobs: int, quiet: bool = False) -> list[dict]:
     res = []
     if jobs > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import as_completed
 
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        from master.studies.pool import process_pool
+
+        with process_pool(jobs) as pool:
             futs = [pool.submit(_run, *t) for t in tasks]
             for f in as_completed(futs):
                 r = f.result()

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 
+from master.studies.pool import process_pool
 from master.system.scenario import INTERPRETATIONS
 
 CASES = ("case1", "case2", "case3")
@@ -153,9 +154,7 @@ def run_all(out: Path, controller: str = "dtvsc", interpretations=INTERPRETATION
     res: dict[str, dict[str, dict]] = {i: {} for i in interpretations}
     t0 = time.perf_counter()
     if jobs > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        with process_pool(jobs) as pool:
             futs = [pool.submit(_one, *t) for t in tasks]
             for f in as_completed(futs):
                 c, i, s = f.result()
@@ -190,9 +189,7 @@ def run_readings(out: Path, readings=tuple(READINGS), cases=CASES, stop_time=Non
                                   pars, wm)))
     res: dict[str, dict[str, dict]] = {r: {} for r in readings}
     t0 = time.perf_counter()
-    import multiprocessing as mp
-
-    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as pool:
+    with process_pool(jobs) as pool:
         futs = {pool.submit(_one, *t): r for r, t in tasks}
         for f in as_completed(futs):
             c, _, s = f.result()

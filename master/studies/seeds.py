@@ -74,10 +74,9 @@ def run_seeds(scenario, n_seeds: int, out_dir: Path | str, fmu_dir: Path | str, 
     per: dict[int, dict] = {int(k): v for k, v in (known or {}).items() if int(k) in seeds}
     tasks = [(sc, out_dir / f"seed_{s}", fmu_dir, stop_time, s, key, run_kw) for s in seeds if s not in per]
     if jobs > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+        from master.studies.pool import process_pool
 
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        with process_pool(jobs) as pool:
             for seed, ise, _ in pool.map(_run_one, *zip(*tasks)):
                 per[seed] = ise
                 if not quiet:
