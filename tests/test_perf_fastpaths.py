@@ -296,7 +296,7 @@ def test_expm_vl_above_its_threshold_is_expm_ps(plain):
 def test_filter_run_with_the_fast_prediction_follows_the_reference_discretisation(plain):
     """200 filter steps, a measurement every other step; each prediction-only step is checked
     against the oracle's exact discretisation (tests/ekf_reference.py: scipy's expm on the full
-    state) from the same prior: state and covariance to 1e-10 relative per step, far below what
+    state, with the manoeuvre's process noise of each step's thrust change) from the same prior: state and covariance to 1e-10 relative per step, far below what
     would move an ISE."""
     from fmus.mr_ekf.ekf import EkfParams, MrEkf
     from tests.ekf_reference import ReferenceModel
@@ -307,15 +307,18 @@ def test_filter_run_with_the_fast_prediction_follows_the_reference_discretisatio
     rng = np.random.default_rng(4)
     alpha = np.array([0.3, -1.2, 2.0])
     fl = np.zeros(3, bool)
+    tau_prev = np.zeros(3)  # the thrust force of the previous prediction (none before the first)
     for k in range(200 if not plain else 60):
         u = rng.uniform(-3.0, 3.0, 3)
         x, P = f.x.copy(), f.P.copy()
         cnt = (k + 1) // 2
         new_sample = cnt != f.last_pos_count
         f.step([0.01 * k, -0.02 * k, 0.001 * k], cnt, cnt, u, alpha)
+        tau = ref.thrust_matrix(alpha, fl) @ u  # the manoeuvre noise's dtau (Q_nu(t), thr.timing)
+        dtau, tau_prev = tau - tau_prev, tau
         if new_sample:  # measurement update, then prediction: not checked here
             continue
-        xr, Phi, Qd = ref.discretise(x, u, alpha, fl, f.p.Ts)  # no new sample: the step is the prediction
+        xr, Phi, Qd = ref.discretise(x, u, alpha, fl, f.p.Ts, dtau)  # no new sample: the step is the prediction
         np.testing.assert_allclose(f.x, xr, rtol=1e-10, atol=1e-13)
         Pr = Phi @ P @ Phi.T + Qd
         np.testing.assert_allclose(f.P, 0.5 * (Pr + Pr.T), rtol=1e-10, atol=1e-10 * np.abs(Pr).max())

@@ -37,8 +37,9 @@ DEFAULT_FMU_DIR = _build.DEFAULT_OUT
 RECORD_INTERVAL = 0.1  # s, rows of timeseries.csv (ISE uses every base tick)
 
 
-def _fmu_stale(path: Path, name: str) -> bool:
-    """True if ``path`` is missing or was built from other sources than this checkout's."""
+def _fmu_stale(path: Path, name: str, unreadable: bool = True) -> bool:
+    """True if ``path`` is missing or was built from other sources than this checkout's;
+    ``unreadable`` is the answer for a file that is not a readable FMU."""
     if not path.is_file():
         return True
     try:
@@ -49,7 +50,7 @@ def _fmu_stale(path: Path, name: str) -> bool:
         guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"dpcosim:{name}:{_build.source_hash(name)}")) + "}"
         return read_model_description(str(path), validate=False).guid != guid
     except Exception:  # noqa: BLE001 - unreadable: rebuild
-        return True
+        return unreadable
 
 
 def ensure_built(fmu_dir: Path | str = DEFAULT_FMU_DIR, names: list[str] | None = None, quiet: bool = False,
@@ -67,7 +68,7 @@ def ensure_built(fmu_dir: Path | str = DEFAULT_FMU_DIR, names: list[str] | None 
     else:
         todo = [n for n in names if not (fmu_dir / f"{n}.fmu").is_file()]
         for n in names:  # used as given, but never silently: results from other sources say so
-            if n not in todo and _fmu_stale(fmu_dir / f"{n}.fmu", n):
+            if n not in todo and _fmu_stale(fmu_dir / f"{n}.fmu", n, unreadable=False):  # unreadable: its load says
                 print(f"warning: {fmu_dir / (n + '.fmu')} was built from other sources than this "
                       "checkout's; used as given (rebuild: dpcosim build --out "
                       f"{fmu_dir})", file=sys.stderr)
